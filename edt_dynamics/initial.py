@@ -1,0 +1,73 @@
+"""Initial states (NOTES.md defaults): Keplerian elements, bodies aligned with F_O.
+
+At t = 0 both end bodies have their axes aligned with F_O and spin with the
+orbit rate about o2; the tether lies along o3 (alpha = beta = 0) at rest in
+F_E, either unstretched or with the quasi-static gravity-gradient strain.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import state as S
+from .frames import dcm_to_quat
+from .orbit import orbit_kinematics
+
+
+def initial_elements(cfg) -> np.ndarray:
+    """``(a, e, Omega, I, omega, nu)`` from the config (m, -, rad)."""
+    o = cfg.orbit
+    return np.array([
+        o.semi_major_axis, o.eccentricity, math.radians(o.raan_deg), math.radians(o.inclination_deg),
+        math.radians(o.arg_periapsis_deg), math.radians(o.true_anomaly_deg),
+    ])
+
+
+def initial_globals(cfg, libration=(0.0, 0.0, 0.0, 0.0)) -> np.ndarray:
+    """The 24 global states at t = 0."""
+    y = np.zeros(S.N_GLOBAL)
+    y[S.ORBIT] = initial_elements(cfg)
+    kin = orbit_kinematics(y[S.ORBIT], cfg.environment.mu)
+    q = dcm_to_quat(kin.C_ON.T)  # body axes = F_O axes
+    w = np.array([0.0, kin.h / kin.r**2, 0.0])
+    y[S.QUAT_A], y[S.OMEGA_A] = q, w
+    y[S.QUAT_B], y[S.OMEGA_B] = q, w
+    y[S.LIBRATION_STATE] = libration
+    return y
+
+
+def gravity_gradient_field(cfg):
+    """Quasi-static stretch of a radial tether, as ``fields(s) -> (6, n)``.
+
+    Tension from the tidal acceleration 3 n^2 x of the tether mass above s
+    and of body B: ``T(s) = 3 n^2 [m_B (L + |p|) + rho (L^2 - s^2) / 2]``,
+    strain T / EA, w = integral of the strain. Good to a few per cent, which
+    is all it needs to be: it only removes most of the start-up transient.
+    """
+    kin = orbit_kinematics(initial_elements(cfg), cfg.environment.mu)
+    n2 = (kin.h / kin.r**2) ** 2
+    L, rho, EA = cfg.tether.length, cfg.tether.linear_density, cfg.tether.axial_stiffness
+    lever = L + abs(cfg.body_a.attachment[2]) + abs(cfg.body_b.attachment[2])
+    k = 3.0 * n2 / EA
+    mB = cfg.body_b.mass
+
+    def fields(s):
+        s = np.asarray(s, dtype=float)
+        out = np.zeros((6, s.size))
+        out[2] = k * (mB * lever * s + 0.5 * rho * (L * L * s - s**3 / 3.0))
+        out[5] = k * (mB * lever + 0.5 * rho * (L * L - s * s))
+        return out
+
+    return fields
+
+
+def initial_state(model) -> np.ndarray:
+    """Full state vector at t = 0 for the physical (non-MMS) scenario."""
+    cfg = model.config
+    y = np.zeros(model.layout.size)
+    y[: S.N_GLOBAL] = initial_globals(cfg)
+    if cfg.scenario.initial_tether == "stretched":
+        y[model.layout.q] = model.tether.fit(gravity_gradient_field(cfg))
+    return y

@@ -1,0 +1,200 @@
+"""Time integration: SUNDIALS IDA on the residual form (fast), scipy on the explicit form (reference).
+
+The fast path keeps the mass matrix on the left (``M q'' = f``) and hands IDA
+the structural sparsity of the residual's Jacobian
+(:meth:`EDTModel.jacobian_sparsity`); IDA colours the columns, builds the
+Jacobian from one residual call per colour and factors it with sparse LU
+(SuperLU_MT). The reference path is what one would write first: scipy's
+``solve_ivp``-family BDF/Radau on ``y' = F(t, y)`` with a dense
+finite-difference Jacobian.
+
+Both integrators advance to any time and continue from there without a
+restart, so a caller (the ROS node) can stop at tick boundaries without
+losing accuracy; :meth:`Integrator.restart` re-initialises at a discontinuity
+(a new current command).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.integrate import BDF, Radau
+
+
+class IntegrationError(RuntimeError):
+    """The integrator failed (message from the solver, with the time reached)."""
+
+
+@dataclass
+class WorkCounts:
+    """Work done by an integrator since it was created.
+
+    Attributes
+    ----------
+    nfev : int
+        Right-hand-side or residual evaluations, including those made to
+        build finite-difference Jacobians.
+    njev : int
+        Jacobian evaluations.
+    nsteps : int
+        Internal steps taken.
+    nrestarts : int
+        Re-initialisations (discontinuities).
+    wall_s : float
+        Wall time spent inside the integrator (s).
+    """
+
+    nfev: int = 0
+    njev: int = 0
+    nsteps: int = 0
+    nrestarts: int = 0
+    wall_s: float = 0.0
+
+    def as_dict(self) -> dict:
+        return dict(nfev=self.nfev, njev=self.njev, nsteps=self.nsteps,
+                    nrestarts=self.nrestarts, wall_s=self.wall_s)
+
+
+class Integrator:
+    """Common interface: ``restart(t, y)``, ``advance(t) -> y``, ``work``."""
+
+    name = "base"
+
+    def __init__(self, model, rtol: float, atol: float, max_step: float = 0.0):
+        self.model = model
+        self.rtol, self.atol, self.max_step = rtol, atol, max_step
+        self.work = WorkCounts()
+        self.t = None
+        self.y = None
+
+    def restart(self, t: float, y: np.ndarray) -> None:
+        raise NotImplementedError
+
+    def advance(self, t: float) -> np.ndarray:
+        raise NotImplementedError
+
+
+class IDAIntegrator(Integrator):
+    """SUNDIALS IDA (variable-order BDF) with a sparse direct linear solver."""
+
+    name = "ida"
+
+    def __init__(self, model, rtol: float, atol: float, max_step: float = 0.0):
+        super().__init__(model, rtol, atol, max_step)
+        from sksundae.ida import IDA
+
+        self.sparsity = model.jacobian_sparsity()
+        self._solver = IDA(
+            model.residual, rtol=rtol, atol=atol, linsolver="sparse", sparsity=self.sparsity,
+            max_step=max_step, max_num_steps=100_000,
+        )
+        self._counted = (0, 0)
+
+    def _collect(self, res) -> None:
+        nfev, njev = int(res.nfev), int(res.njev)
+        self.work.nfev += nfev - self._counted[0]
+        self.work.njev += njev - self._counted[1]
+        self._counted = (nfev, njev)
+
+    def restart(self, t: float, y: np.ndarray) -> None:
+        start = time.perf_counter()
+        yp = self.model.rhs(t, y)  # consistent y' from the explicit chain
+        res = self._solver.init_step(t, np.array(y, dtype=float), yp)
+        if not res.success:
+            raise IntegrationError(f"IDA could not start at t = {t:g} s: {res.message}")
+        self._counted = (0, 0)
+        self.work.nfev += 1
+        self.work.nrestarts += 1
+        self.t, self.y = float(t), np.array(y, dtype=float)
+        self._t_internal = self.t
+        self.work.wall_s += time.perf_counter() - start
+
+    def advance(self, t: float) -> np.ndarray:
+        if t < self.t:
+            raise ValueError(f"cannot integrate backwards from {self.t} to {t}")
+        start = time.perf_counter()
+        while self._t_internal < t:
+            res = self._solver.step(t, method="onestep")
+            if not res.success:
+                raise IntegrationError(f"IDA failed at t = {float(np.atleast_1d(res.t)[0]):.9g} s: {res.message}")
+            self._t_internal = float(np.atleast_1d(res.t)[0])
+            self.work.nsteps += 1
+        res = self._solver.step(t, method="normal")  # interpolates inside the last step
+        if not res.success:
+            raise IntegrationError(f"IDA output at t = {t:g} s failed: {res.message}")
+        self._collect(res)
+        self.t, self.y = float(t), np.array(np.atleast_2d(res.y)[0])
+        self.work.wall_s += time.perf_counter() - start
+        return self.y
+
+
+class ScipyIntegrator(Integrator):
+    """scipy BDF or Radau on the explicit form with a dense finite-difference Jacobian."""
+
+    def __init__(self, model, rtol: float, atol: float, max_step: float = 0.0, method: str = "bdf"):
+        super().__init__(model, rtol, atol, max_step)
+        self._cls = {"bdf": BDF, "radau": Radau}[method]
+        self.name = f"scipy-{method}"
+        self._solver = None
+
+    def restart(self, t: float, y: np.ndarray) -> None:
+        self._fold()
+        self._solver = self._cls(
+            self.model.rhs, t, np.array(y, dtype=float), np.inf, rtol=self.rtol, atol=self.atol,
+            max_step=self.max_step or np.inf,
+        )
+        self.work.nrestarts += 1
+        self.t, self.y = float(t), np.array(y, dtype=float)
+
+    def _fold(self) -> None:
+        if self._solver is not None:
+            self.work.nfev += self._solver.nfev
+            self.work.njev += self._solver.njev
+            self._solver.nfev = self._solver.njev = 0
+
+    def advance(self, t: float) -> np.ndarray:
+        start = time.perf_counter()
+        s = self._solver
+        while s.t < t:
+            msg = s.step()
+            self.work.nsteps += 1
+            if s.status == "failed":
+                raise IntegrationError(f"{self.name} failed at t = {s.t:.9g} s: {msg}")
+        self.y = s.dense_output()(t) if s.t > t else s.y.copy()
+        self.t = float(t)
+        self._fold()
+        self.work.wall_s += time.perf_counter() - start
+        return self.y
+
+
+def make_integrator(model, method: str, rtol: float, atol: float, max_step: float = 0.0) -> Integrator:
+    """Integrator by name: ``ida``, ``scipy-bdf`` or ``scipy-radau``."""
+    if method == "ida":
+        return IDAIntegrator(model, rtol, atol, max_step)
+    if method.startswith("scipy-"):
+        return ScipyIntegrator(model, rtol, atol, max_step, method=method.split("-", 1)[1])
+    raise ValueError(f"unknown integrator method {method!r}: must be ida, scipy-bdf or scipy-radau")
+
+
+@dataclass
+class Trajectory:
+    """Sampled states of a run.
+
+    Attributes
+    ----------
+    t : (n,) array
+        Sample times (s).
+    y : (n, N) array
+        States in the layout of :mod:`edt_dynamics.state`.
+    current : (n,) array
+        Current applied over the step ending at each sample (A).
+    work : dict
+        Integrator work counts and wall time.
+    """
+
+    t: np.ndarray
+    y: np.ndarray
+    current: np.ndarray
+    work: dict = field(default_factory=dict)

@@ -1,0 +1,109 @@
+"""Osculating classical elements of G_A: kinematics (5)-(6) and Gauss's equations (7)-(12).
+
+Element order everywhere: ``(a, e, Omega, I, omega, nu)`` (m, -, rad, rad, rad, rad),
+the paper's ``e = {a e Omega I omega nu}``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .frames import C_ON_from_elements
+
+
+@dataclass(frozen=True)
+class OrbitKinematics:
+    """Quantities of the osculating orbit at one instant.
+
+    Attributes
+    ----------
+    l : float
+        Orbit parameter (semi-latus rectum) a(1 - e^2) (m).
+    h : float
+        Specific angular momentum sqrt(mu l) (m^2/s).
+    r : float
+        Orbital radius r_A (m).
+    C_ON : (3, 3) array
+        DCM from F_N to F_O.
+    omega_ON_O : (3,) array
+        omega_{O/N} in F_O, eq. (5) (rad/s).
+    omega_dot_ON_O : (3,) array
+        Its derivative, eq. (6) (rad/s^2). Eqs. (5)-(6) are the paper's
+        Keplerian kinematics: the disturbance terms of NOTES.md item 6 are
+        omitted, as in the paper.
+    """
+
+    l: float
+    h: float
+    r: float
+    C_ON: np.ndarray
+    omega_ON_O: np.ndarray
+    omega_dot_ON_O: np.ndarray
+
+
+def orbit_kinematics(elements: np.ndarray, mu: float) -> OrbitKinematics:
+    """Evaluate eqs. (5)-(6) and the F_O attitude for ``elements``."""
+    a, e, raan, inc, argp, nu = elements
+    l = a * (1.0 - e * e)
+    h = math.sqrt(mu * l)
+    r = l / (1.0 + e * math.cos(nu))
+    w = h / (r * r)
+    wdot = -2.0 * mu * e * math.sin(nu) / r**3
+    return OrbitKinematics(
+        l=l, h=h, r=r,
+        C_ON=C_ON_from_elements(raan, inc, argp, nu),
+        omega_ON_O=np.array([0.0, w, 0.0]),
+        omega_dot_ON_O=np.array([0.0, wdot, 0.0]),
+    )
+
+
+def gauss_rates(elements: np.ndarray, a_D_O: np.ndarray, kin: OrbitKinematics) -> np.ndarray:
+    """Gauss's variational equations (7)-(12).
+
+    Parameters
+    ----------
+    elements : (6,) array
+        ``(a, e, Omega, I, omega, nu)``.
+    a_D_O : (3,) array
+        Disturbance acceleration in F_O (m/s^2): 1 along-track, 2 normal, 3 radial.
+    kin : OrbitKinematics
+        Kinematics of the same elements.
+
+    Returns
+    -------
+    (6,) array
+        Time derivatives of the elements.
+    """
+    a, e, _, inc, argp, nu = elements
+    aD1, aD2, aD3 = a_D_O
+    l, h, r = kin.l, kin.h, kin.r
+    snu, cnu = math.sin(nu), math.cos(nu)
+    su, cu = math.sin(argp + nu), math.cos(argp + nu)
+    sI = math.sin(inc)
+    a_dot = 2.0 * a * a / h * (e * snu * aD3 + l / r * aD1)
+    e_dot = (l * snu * aD3 + ((l + r) * cnu + r * e) * aD1) / h
+    inc_dot = r * cu * aD2 / h
+    raan_dot = r * su * aD2 / (h * sI)
+    in_plane = (-l * cnu * aD3 + (l + r) * snu * aD1) / (h * e)
+    argp_dot = in_plane - r * su * math.cos(inc) * aD2 / (h * sI)
+    nu_dot = h / (r * r) - in_plane
+    return np.array([a_dot, e_dot, raan_dot, inc_dot, argp_dot, nu_dot])
+
+
+def position_velocity_N(elements: np.ndarray, mu: float) -> tuple[np.ndarray, np.ndarray]:
+    """Inertial position (m) and velocity (m/s) of G_A from its elements."""
+    kin = orbit_kinematics(elements, mu)
+    e, nu = elements[1], elements[5]
+    o = kin.C_ON  # rows o1 (along-track), o2 (normal), o3 (radial) in F_N
+    r_N = kin.r * o[2]
+    v_radial = mu / kin.h * e * math.sin(nu)
+    v_track = kin.h / kin.r
+    return r_N, v_radial * o[2] + v_track * o[0]
+
+
+def orbital_period(a: float, mu: float) -> float:
+    """Keplerian period 2 pi sqrt(a^3 / mu) (s)."""
+    return 2.0 * math.pi * math.sqrt(a**3 / mu)

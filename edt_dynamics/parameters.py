@@ -1,0 +1,341 @@
+"""Validated, frozen parameter objects for the EDT model.
+
+Every physical quantity of the paper's Table 1 and every default that
+``shared/paper/NOTES.md`` fixes lives here, in SI units unless the field name
+says otherwise (``*_deg``, ``*_nT``). Each field carries its allowed range, its
+units and a description as dataclass metadata; the same metadata drives the
+validation below, the YAML loader (``edt_dynamics.config``) and, later, the ROS
+parameter descriptors, so a range is written once.
+
+A bad value raises :class:`ParameterError` naming the field and the allowed
+range, e.g. ``tether.length = -1.0 is out of range: must be > 0 (m)``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+
+class ParameterError(ValueError):
+    """A parameter is missing, of the wrong type, or outside its allowed range.
+
+    Attributes
+    ----------
+    key : str
+        Dotted name of the offending parameter (``section.field``).
+    """
+
+    def __init__(self, key: str, message: str):
+        self.key = key
+        super().__init__(f"{key}{message}")
+
+    def with_prefix(self, prefix: str) -> ParameterError:
+        """Return the same error with ``prefix.`` prepended to its key."""
+        err = ParameterError.__new__(ParameterError)
+        err.key = f"{prefix}.{self.key}"
+        ValueError.__init__(err, f"{prefix}.{self.args[0]}")
+        return err
+
+
+def param(
+    default: Any,
+    *,
+    doc: str,
+    units: str = "",
+    gt: float | None = None,
+    ge: float | None = None,
+    lt: float | None = None,
+    le: float | None = None,
+    choices: tuple[str, ...] | None = None,
+    length: int | None = None,
+) -> Any:
+    """Declare a dataclass field with its range, units and description."""
+    meta = dict(doc=doc, units=units, gt=gt, ge=ge, lt=lt, le=le, choices=choices, length=length)
+    if isinstance(default, (list, tuple)):
+        return field(default=tuple(default), metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+def describe_range(meta: dict) -> str:
+    """Human-readable allowed range of a field, e.g. ``> 0 and <= 1 (m)``."""
+    if meta.get("choices"):
+        return "one of " + ", ".join(repr(c) for c in meta["choices"])
+    parts = []
+    for key, sym in (("gt", ">"), ("ge", ">="), ("lt", "<"), ("le", "<=")):
+        if meta.get(key) is not None:
+            parts.append(f"{sym} {meta[key]:g}")
+    text = " and ".join(parts) if parts else "finite"
+    return f"{text} ({meta['units']})" if meta.get("units") else text
+
+
+def _check_number(name: str, value: Any, meta: dict, want_int: bool) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        kind = "an integer" if want_int else "a number"
+        raise ParameterError(name, f" = {value!r} must be {kind}")
+    if want_int and not float(value).is_integer():
+        raise ParameterError(name, f" = {value!r} must be an integer")
+    if not math.isfinite(value):
+        raise ParameterError(name, f" = {value!r} must be finite")
+    bad = (
+        (meta["gt"] is not None and not value > meta["gt"])
+        or (meta["ge"] is not None and not value >= meta["ge"])
+        or (meta["lt"] is not None and not value < meta["lt"])
+        or (meta["le"] is not None and not value <= meta["le"])
+    )
+    if bad:
+        raise ParameterError(name, f" = {value!r} is out of range: must be {describe_range(meta)}")
+    return value
+
+
+class Validated:
+    """Mixin: validate every field against its metadata after construction."""
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            meta = f.metadata
+            if "doc" not in meta:
+                continue
+            value = getattr(self, f.name)
+            if meta["choices"] is not None:
+                if value not in meta["choices"]:
+                    raise ParameterError(
+                        f.name, f" = {value!r} is not allowed: must be {describe_range(meta)}"
+                    )
+            elif isinstance(f.default, tuple):
+                if not isinstance(value, (list, tuple)) or len(value) != meta["length"]:
+                    raise ParameterError(
+                        f.name, f" = {value!r} must be a list of {meta['length']} numbers"
+                    )
+                for k, item in enumerate(value):
+                    _check_number(f"{f.name}[{k}]", item, meta, want_int=False)
+                object.__setattr__(self, f.name, tuple(float(v) for v in value))
+            elif isinstance(f.default, bool):
+                if not isinstance(value, bool):
+                    raise ParameterError(f.name, f" = {value!r} must be true or false")
+            elif isinstance(f.default, int):
+                object.__setattr__(self, f.name, int(_check_number(f.name, value, meta, True)))
+            elif isinstance(f.default, float):
+                object.__setattr__(self, f.name, float(_check_number(f.name, value, meta, False)))
+        self._check_consistency()
+
+    def _check_consistency(self) -> None:
+        """Cross-field checks; sections override this."""
+
+
+@dataclass(frozen=True)
+class TetherParameters(Validated):
+    """The flexible, conducting tether (Table 1)."""
+
+    length: float = param(20_000.0, gt=0.0, units="m", doc="Unstretched length L")
+    youngs_modulus: float = param(70e9, gt=0.0, units="N/m^2", doc="Modulus of elasticity E")
+    diameter: float = param(1e-3, gt=0.0, le=0.1, units="m", doc="Unstretched diameter d")
+    linear_density: float = param(
+        0.0025, gt=0.0, units="kg/m", doc="Unstretched linear mass density rho_bar"
+    )
+    damping: float = param(
+        0.06, ge=0.0, units="s", doc="Kelvin-Voigt structural damping constant c, eq. (20)"
+    )
+
+    @property
+    def area(self) -> float:
+        """Cross-section area A = pi d^2 / 4 (m^2)."""
+        return math.pi * self.diameter**2 / 4.0
+
+    @property
+    def axial_stiffness(self) -> float:
+        """EA (N); about 54,978 N for Table 1."""
+        return self.youngs_modulus * self.area
+
+
+@dataclass(frozen=True)
+class EndBodyParameters(Validated):
+    """A rigid end body: mass, principal inertias and tether attachment point."""
+
+    mass: float = param(500.0, gt=0.0, units="kg", doc="Mass")
+    inertia: tuple = param(
+        (300.0, 400.0, 200.0), gt=0.0, length=3, units="kg m^2",
+        doc="Principal centroidal inertias diag(I1, I2, I3) in the body frame",
+    )
+    attachment: tuple = param(
+        (0.0, 0.0, 1.0), length=3, units="m",
+        doc="Attachment vector p from the mass centre to the tether point, body frame",
+    )
+
+    def _check_consistency(self) -> None:
+        i1, i2, i3 = self.inertia
+        if i1 > i2 + i3 or i2 > i1 + i3 or i3 > i1 + i2:
+            raise ParameterError(
+                "inertia", f" = {self.inertia!r} violates the triangle inequality of a rigid body"
+            )
+
+
+@dataclass(frozen=True)
+class OrbitParameters(Validated):
+    """Initial osculating classical elements of G_A (NOTES.md defaults)."""
+
+    semi_major_axis: float = param(6_778_137.0, gt=6_471_200.0, lt=5e7, units="m",
+                                   doc="Semi-major axis a")
+    eccentricity: float = param(
+        0.001, ge=1e-4, lt=0.5, doc="Eccentricity e (Gauss's equations are singular at 0)"
+    )
+    inclination_deg: float = param(51.6, gt=0.0, lt=180.0, units="deg", doc="Inclination I")
+    raan_deg: float = param(0.0, ge=-360.0, le=360.0, units="deg",
+                            doc="Right ascension of the ascending node Omega")
+    arg_periapsis_deg: float = param(0.0, ge=-360.0, le=360.0, units="deg",
+                                     doc="Argument of periapsis omega")
+    true_anomaly_deg: float = param(0.0, ge=-360.0, le=360.0, units="deg", doc="True anomaly nu")
+
+    def _check_consistency(self) -> None:
+        perigee = self.semi_major_axis * (1.0 - self.eccentricity)
+        if perigee < 6_471_200.0:
+            raise ParameterError(
+                "eccentricity", f" = {self.eccentricity!r} puts perigee at {perigee:.0f} m, "
+                "inside 100 km altitude"
+            )
+
+
+@dataclass(frozen=True)
+class EnvironmentParameters(Validated):
+    """Earth: gravity, rotation and the tilted dipole of eq. (23) (NOTES.md)."""
+
+    mu: float = param(3.986004418e14, gt=0.0, units="m^3/s^2", doc="Gravitational parameter")
+    earth_radius: float = param(6_371_200.0, gt=0.0, units="m", doc="IGRF reference radius")
+    rotation_rate: float = param(7.2921159e-5, ge=0.0, units="rad/s", doc="Earth rotation rate")
+    greenwich_angle: float = param(0.0, ge=-7.0, le=7.0, units="rad",
+                                   doc="Greenwich angle at t = 0")
+    igrf_g10_nT: float = param(-29350.0, ge=-1e5, le=1e5, units="nT",
+                               doc="IGRF degree-1 coefficient g10 (IGRF-14, epoch 2025.0)")
+    igrf_g11_nT: float = param(-1410.3, ge=-1e5, le=1e5, units="nT",
+                               doc="IGRF degree-1 coefficient g11 (IGRF-14, epoch 2025.0)")
+    igrf_h11_nT: float = param(4545.5, ge=-1e5, le=1e5, units="nT",
+                               doc="IGRF degree-1 coefficient h11 (IGRF-14, epoch 2025.0)")
+    magnetic_field: bool = param(True, doc="Include the geomagnetic field (Lorentz force)")
+
+
+@dataclass(frozen=True)
+class DiscretizationParameters(Validated):
+    """How the tether PDE (17) is discretised and its element integrals evaluated."""
+
+    method: str = param("fem", choices=("fem",), doc="Tether discretisation")
+    num_elements: int = param(10, ge=1, le=1024, doc="Number of finite elements N_e")
+    quadrature: str = param(
+        "gauss", choices=("gauss", "simpson"),
+        doc="Element quadrature: Gauss-Legendre, or the paper's composite Simpson rule",
+    )
+    quadrature_points: int = param(
+        0, ge=0, le=1001,
+        doc="Points per element; 0 = the rule's default (gauss: 5, simpson: 101)",
+    )
+
+    def _check_consistency(self) -> None:
+        n = self.quadrature_points
+        if self.quadrature == "simpson" and n and (n < 3 or n % 2 == 0):
+            raise ParameterError("quadrature_points", f" = {n} must be odd and >= 3 for simpson")
+        if self.quadrature == "gauss" and n > 64:
+            raise ParameterError("quadrature_points", f" = {n} is out of range: must be <= 64 for gauss")
+
+    @property
+    def points(self) -> int:
+        """Quadrature points per element actually used."""
+        if self.quadrature_points:
+            return self.quadrature_points
+        return {"gauss": 5, "simpson": 101}[self.quadrature]
+
+
+@dataclass(frozen=True)
+class IntegratorParameters(Validated):
+    """Stiff time integration settings."""
+
+    method: str = param(
+        "ida", choices=("ida", "scipy-bdf", "scipy-radau"),
+        doc="ida: SUNDIALS IDA, residual form M q'' = f, sparse LU (fast); "
+        "scipy-*: solve_ivp on the explicit form, dense FD Jacobian (reference)",
+    )
+    rtol: float = param(1e-8, ge=1e-14, le=1e-2, doc="Relative tolerance")
+    atol: float = param(1e-8, ge=1e-14, le=1.0, doc="Absolute tolerance (SI units of each state)")
+    max_step: float = param(0.0, ge=0.0, units="s", doc="Largest step; 0 = unbounded")
+
+
+@dataclass(frozen=True)
+class ScenarioParameters(Validated):
+    """Run-level settings: current, duration, initial tether state."""
+
+    current: float = param(1.0, ge=-100.0, le=100.0, units="A",
+                           doc="Tether current i; positive flows from A to B (+s direction)")
+    duration: float = param(5553.6, ge=0.0, units="s", doc="Simulated time (about one orbit)")
+    output_interval: float = param(10.0, gt=0.0, units="s", doc="Spacing of stored samples")
+    initial_tether: str = param(
+        "stretched", choices=("stretched", "unstretched"),
+        doc="stretched: quasi-static gravity-gradient strain; unstretched: u = v = w = 0",
+    )
+
+
+@dataclass(frozen=True)
+class ModelParameters(Validated):
+    """Switches for parts of the model (all on for the paper's full model).
+
+    Turning parts off is for verification: with ``tether_force_on_orbit`` off the
+    orbit of A is Keplerian; with both torque switches off the end bodies are
+    torque-free rigid bodies.
+    """
+
+    tether_force_on_orbit: bool = param(
+        True, doc="Disturbance a_D = T(0,t)/m_A on A's orbit, eqs. (1), (7)-(12)"
+    )
+    tether_torques: bool = param(True, doc="Tether torques p_A x T(0) and -p_B x T(L), eqs. (3)-(4)")
+    gravity_gradient_torque: bool = param(
+        True, doc="First-order gravity-gradient torques on A and B, eqs. (3)-(4)"
+    )
+
+
+@dataclass(frozen=True)
+class SimulationConfig:
+    """The whole model configuration: one frozen object per YAML section."""
+
+    tether: TetherParameters = field(default_factory=TetherParameters)
+    body_a: EndBodyParameters = field(default_factory=EndBodyParameters)
+    body_b: EndBodyParameters = field(
+        default_factory=lambda: EndBodyParameters(
+            mass=50.0, inertia=(30.0, 40.0, 20.0), attachment=(0.0, 0.0, -0.1)
+        )
+    )
+    orbit: OrbitParameters = field(default_factory=OrbitParameters)
+    environment: EnvironmentParameters = field(default_factory=EnvironmentParameters)
+    discretization: DiscretizationParameters = field(default_factory=DiscretizationParameters)
+    integrator: IntegratorParameters = field(default_factory=IntegratorParameters)
+    scenario: ScenarioParameters = field(default_factory=ScenarioParameters)
+    model: ModelParameters = field(default_factory=ModelParameters)
+
+    SECTIONS: ClassVar[tuple[str, ...]] = (
+        "tether", "body_a", "body_b", "orbit", "environment",
+        "discretization", "integrator", "scenario", "model",
+    )
+
+    def replace(self, **sections: dict) -> SimulationConfig:
+        """Return a copy with some fields of some sections changed.
+
+        Example: ``cfg.replace(discretization={"num_elements": 32})``.
+        """
+        updates = {}
+        for name, changes in sections.items():
+            if name not in self.SECTIONS:
+                raise ParameterError(name, f" is not a section: must be one of {self.SECTIONS}")
+            current = getattr(self, name)
+            try:
+                updates[name] = dataclasses.replace(current, **changes)
+            except ParameterError as err:
+                raise err.with_prefix(name) from None
+            except TypeError as err:
+                raise ParameterError(name, f": {err}") from None
+        return dataclasses.replace(self, **updates)
+
+    def to_dict(self) -> dict:
+        """Nested plain dict (sections -> fields), lists for vectors."""
+        out = {}
+        for name in self.SECTIONS:
+            sec = dataclasses.asdict(getattr(self, name))
+            out[name] = {k: list(v) if isinstance(v, tuple) else v for k, v in sec.items()}
+        return out

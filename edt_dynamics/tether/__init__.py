@@ -1,0 +1,1 @@
+"""The tether: constitutive law, quadrature rules and spatial discretisations."""

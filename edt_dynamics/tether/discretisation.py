@@ -1,0 +1,121 @@
+"""What the model needs from a tether discretisation (FEM now, AMM later).
+
+A discretisation represents the displacements ``(u, v, w)(s_bar, t)`` of
+eq. (24) as linear maps of the tether coordinates ``q`` (FEM nodal values and
+slopes, or AMM generalised coordinates), and tests the tether equation (17)
+with its own weighting functions. Everything the model does with the tether
+goes through the matrices of :class:`TetherDiscretisation`:
+
+- ``basis`` (6P x n_q, sparse) gives ``u, v, w, du/ds, dv/ds, dw/ds`` at the P
+  quadrature points: rows ``[k*P:(k+1)*P]`` hold field k in that order.
+- ``project(f, T)`` is the weak form's right-hand side,
+  ``F_i = int f . N_i ds - (1/rho) int T . dN_i/ds ds`` for every test row i,
+  with the element integrals done by the configured quadrature rule.
+- ``mass`` is the Galerkin mass matrix ``int N_i N_j ds`` (eq. 59 without the
+  B terms, which only enter the rows that the boundary conditions replace),
+  with the tip row replaced by the dynamic boundary condition (38)/(40):
+  ``row . q'' = B_L3``.
+- ``tip`` gives ``w(L) = tip @ q`` and ``end_slopes`` give ``r'(0)``, ``r'(L)``,
+  from which the model takes the end tensions T(0, t) and T(L, t).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+FIELDS = ("u", "v", "w", "du", "dv", "dw")
+
+
+@dataclass
+class TetherDiscretisation:
+    """Linear maps between tether coordinates and fields (see module docstring).
+
+    Attributes
+    ----------
+    name : str
+        ``"fem"`` or ``"amm"``.
+    length : float
+        Unstretched tether length L (m).
+    n_q : int
+        Number of tether coordinates.
+    s : (P,) array
+        Quadrature points in s_bar (m).
+    weights : (P,) array
+        Quadrature weights (m), element lengths included.
+    basis : sparse (6P, n_q)
+        Fields at the quadrature points (see module docstring).
+    mass : sparse (n_q, n_q)
+        System mass matrix, tip row replaced by the boundary condition.
+    tip_row : int
+        Index of the boundary-condition row in ``mass``.
+    tip : (n_q,) array
+        ``w(L) = tip @ q``.
+    end_slopes : (2, 3, n_q) array
+        ``r'(0) - e3 = end_slopes[0] @ q`` and ``r'(L) - e3 = end_slopes[1] @ q``
+        (components of du/ds, dv/ds, dw/ds).
+    labels : list of str
+        Name of each coordinate, e.g. ``"node3.du"``.
+    evaluator : callable
+        ``evaluator(s_points) -> sparse (6 len(s), n_q)``, the ``basis`` layout
+        at arbitrary points.
+    fit : callable
+        ``fit(fields) -> q``: coordinates representing a smooth field given as
+        ``fields(s) -> (6, len(s))`` (FEM: nodal interpolation).
+    """
+
+    name: str
+    length: float
+    n_q: int
+    s: np.ndarray
+    weights: np.ndarray
+    basis: sp.csr_matrix
+    mass: sp.csc_matrix
+    tip_row: int
+    tip: np.ndarray
+    end_slopes: np.ndarray
+    labels: list[str]
+    evaluator: object
+    fit: object
+    _lu: object = field(default=None, repr=False)
+    _basis_T: sp.csr_matrix = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        self._lu = spla.splu(sp.csc_matrix(self.mass))
+        self._basis_T = sp.csr_matrix(self.basis.T)
+
+    @property
+    def n_points(self) -> int:
+        """Number of quadrature points P."""
+        return self.s.size
+
+    def fields(self, q: np.ndarray) -> np.ndarray:
+        """``(6, P)`` array of u, v, w, u', v', w' at the quadrature points; q may be (n_q, k)."""
+        out = self.basis @ q
+        return out.reshape((6, self.n_points) + out.shape[1:])
+
+    def project(self, f: np.ndarray, T_over_rho: np.ndarray) -> np.ndarray:
+        """Weak-form load ``int f N_i - int (T/rho) N_i'`` for every row (units of f times m).
+
+        Parameters
+        ----------
+        f : (3, P) array
+            Distributed acceleration at the quadrature points (m/s^2).
+        T_over_rho : (3, P) array
+            Tension over linear density (m^2/s^2).
+        """
+        g = np.concatenate([f * self.weights, -T_over_rho * self.weights]).ravel()
+        return self._basis_T @ g
+
+    def solve_mass(self, rhs: np.ndarray) -> np.ndarray:
+        """Solve ``mass @ x = rhs``."""
+        return self._lu.solve(rhs)
+
+    def evaluate(self, s_points: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """u, v, w, u', v', w' at arbitrary points: ``(6, len(s))`` or ``(6, len(s), k)``."""
+        s_points = np.asarray(s_points, dtype=float)
+        out = self.evaluator(s_points) @ q
+        return out.reshape((6, s_points.size) + out.shape[1:])
