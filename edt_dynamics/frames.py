@@ -22,19 +22,24 @@ import math
 
 import numpy as np
 
+from ._jit import jit
 
+
+@jit
 def rot1(angle: float) -> np.ndarray:
     """Passive DCM for a rotation by ``angle`` (rad) about axis 1."""
     c, s = math.cos(angle), math.sin(angle)
     return np.array([[1.0, 0.0, 0.0], [0.0, c, s], [0.0, -s, c]])
 
 
+@jit
 def rot2(angle: float) -> np.ndarray:
     """Passive DCM for a rotation by ``angle`` (rad) about axis 2."""
     c, s = math.cos(angle), math.sin(angle)
     return np.array([[c, 0.0, -s], [0.0, 1.0, 0.0], [s, 0.0, c]])
 
 
+@jit
 def rot3(angle: float) -> np.ndarray:
     """Passive DCM for a rotation by ``angle`` (rad) about axis 3."""
     c, s = math.cos(angle), math.sin(angle)
@@ -45,6 +50,7 @@ def rot3(angle: float) -> np.ndarray:
 _PERMUTE_TO_O = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
 
 
+@jit
 def C_ON_from_elements(raan: float, inc: float, argp: float, nu: float) -> np.ndarray:
     """DCM from F_N to F_O: 3-1-3 rotation (Omega, I, omega + nu), then permutation.
 
@@ -57,6 +63,7 @@ def C_ON_from_elements(raan: float, inc: float, argp: float, nu: float) -> np.nd
     return _PERMUTE_TO_O @ rot3(argp + nu) @ rot1(inc) @ rot3(raan)
 
 
+@jit
 def C_EO_from_libration(alpha: float, beta: float) -> np.ndarray:
     """DCM from F_O to F_E: rotation alpha about o2, then -beta about the new 1 axis.
 
@@ -67,16 +74,19 @@ def C_EO_from_libration(alpha: float, beta: float) -> np.ndarray:
     return rot1(-beta) @ rot2(alpha)
 
 
+@jit
 def omega_EO_in_E(beta: float, alpha_dot: float, beta_dot: float) -> np.ndarray:
     """Angular velocity of F_E relative to F_O in F_E components, eq. (13) (rad/s)."""
     return np.array([-beta_dot, alpha_dot * math.cos(beta), alpha_dot * math.sin(beta)])
 
 
+@jit
 def skew(w: np.ndarray) -> np.ndarray:
     """Cross-product matrix: ``skew(w) @ v == cross(w, v)``."""
     return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
 
 
+@jit
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Cross product of two 3-vectors (faster than ``np.cross`` for one pair)."""
     return np.array(
@@ -84,9 +94,11 @@ def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     )
 
 
+@jit
 def quat_to_dcm(q: np.ndarray) -> np.ndarray:
     """DCM ``C_NB`` (body to inertial) of a scalar-first quaternion, normalised first."""
-    q0, q1, q2, q3 = q / math.sqrt(q[0] ** 2 + q[1] ** 2 + q[2] ** 2 + q[3] ** 2)
+    norm = math.sqrt(q[0] ** 2 + q[1] ** 2 + q[2] ** 2 + q[3] ** 2)
+    q0, q1, q2, q3 = q[0] / norm, q[1] / norm, q[2] / norm, q[3] / norm
     return np.array(
         [
             [1 - 2 * (q2 * q2 + q3 * q3), 2 * (q1 * q2 - q0 * q3), 2 * (q1 * q3 + q0 * q2)],
@@ -123,6 +135,7 @@ def dcm_to_quat(C_NB: np.ndarray) -> np.ndarray:
 QUATERNION_NORM_GAIN = 0.1
 
 
+@jit
 def quat_rate(q: np.ndarray, w_B: np.ndarray) -> np.ndarray:
     """Quaternion kinematics ``q' = q (x) (0, w_B) / 2`` plus norm stabilisation.
 
@@ -133,8 +146,8 @@ def quat_rate(q: np.ndarray, w_B: np.ndarray) -> np.ndarray:
     w_B : (3,) array
         Angular velocity of the body relative to F_N in body components (rad/s).
     """
-    q0, q1, q2, q3 = q
-    w1, w2, w3 = w_B
+    q0, q1, q2, q3 = q[0], q[1], q[2], q[3]
+    w1, w2, w3 = w_B[0], w_B[1], w_B[2]
     norm_err = q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3 - 1.0
     k = QUATERNION_NORM_GAIN * norm_err
     return np.array(

@@ -17,6 +17,7 @@ losing accuracy; :meth:`Integrator.restart` re-initialises at a discontinuity
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -76,27 +77,50 @@ class Integrator:
         raise NotImplementedError
 
 
+#: IDA objects that were initialised but never stepped. sksundae 1.2 crashes
+#: (SuperLU_MT free) when such an object is deallocated, so they are kept.
+_NEVER_STEPPED: list = []
+
+
 class IDAIntegrator(Integrator):
     """SUNDIALS IDA (variable-order BDF) with a sparse direct linear solver."""
 
     name = "ida"
+    _fresh = False
 
-    def __init__(self, model, rtol: float, atol: float, max_step: float = 0.0):
+    def __del__(self):
+        if self._fresh:
+            _NEVER_STEPPED.append(self._solver)
+
+    def __init__(self, model, rtol: float, atol: float, max_step: float = 0.0,
+                 linear_solver: str = "superlu-mt"):
         super().__init__(model, rtol, atol, max_step)
-        from sksundae.ida import IDA
+        from sksundae.ida import IDA, IDAJacTimes, IDAPrecond
+
+        from .jacobian import ColouredJacobian, LUPreconditioner
 
         self.sparsity = model.jacobian_sparsity()
-        self._solver = IDA(
-            model.residual, rtol=rtol, atol=atol, linsolver="sparse", sparsity=self.sparsity,
-            max_step=max_step, max_num_steps=100_000,
-        )
-        self._counted = (0, 0)
+        self.jacobian = ColouredJacobian(model, self.sparsity)
+        common = dict(rtol=rtol, atol=atol, max_step=max_step, max_num_steps=100_000)
+        if linear_solver == "superlu-mt":
+            with warnings.catch_warnings():
+                # sksundae notes that its own sparse FD Jacobian is replaced by ours: intended.
+                warnings.filterwarnings("ignore", message="Custom sparse Jacobian", category=UserWarning)
+                self._solver = IDA(model.residual, linsolver="sparse", sparsity=self.jacobian.pattern,
+                                   jacfn=self.jacobian, **common)
+        elif linear_solver == "gmres-lu":
+            pc = LUPreconditioner(self.jacobian)
+            self._solver = IDA(
+                model.residual, linsolver="gmres", krylov_dim=5,
+                precond=IDAPrecond(pc.setup, pc.solve), jactimes=IDAJacTimes(None, pc.jac_times), **common,
+            )
+        else:
+            raise ValueError(f"unknown linear solver {linear_solver!r}: must be gmres-lu or superlu-mt")
+        self._n_rhs0 = model.n_rhs
 
-    def _collect(self, res) -> None:
-        nfev, njev = int(res.nfev), int(res.njev)
-        self.work.nfev += nfev - self._counted[0]
-        self.work.njev += njev - self._counted[1]
-        self._counted = (nfev, njev)
+    def _collect(self) -> None:
+        self.work.nfev = self.model.n_rhs - self._n_rhs0
+        self.work.njev = self.jacobian.n_evaluations
 
     def restart(self, t: float, y: np.ndarray) -> None:
         start = time.perf_counter()
@@ -104,8 +128,8 @@ class IDAIntegrator(Integrator):
         res = self._solver.init_step(t, np.array(y, dtype=float), yp)
         if not res.success:
             raise IntegrationError(f"IDA could not start at t = {t:g} s: {res.message}")
-        self._counted = (0, 0)
-        self.work.nfev += 1
+        self._collect()
+        self._fresh = True
         self.work.nrestarts += 1
         self.t, self.y = float(t), np.array(y, dtype=float)
         self._t_internal = self.t
@@ -120,11 +144,12 @@ class IDAIntegrator(Integrator):
             if not res.success:
                 raise IntegrationError(f"IDA failed at t = {float(np.atleast_1d(res.t)[0]):.9g} s: {res.message}")
             self._t_internal = float(np.atleast_1d(res.t)[0])
+            self._fresh = False
             self.work.nsteps += 1
         res = self._solver.step(t, method="normal")  # interpolates inside the last step
         if not res.success:
             raise IntegrationError(f"IDA output at t = {t:g} s failed: {res.message}")
-        self._collect(res)
+        self._collect()
         self.t, self.y = float(t), np.array(np.atleast_2d(res.y)[0])
         self.work.wall_s += time.perf_counter() - start
         return self.y
@@ -169,10 +194,11 @@ class ScipyIntegrator(Integrator):
         return self.y
 
 
-def make_integrator(model, method: str, rtol: float, atol: float, max_step: float = 0.0) -> Integrator:
+def make_integrator(model, method: str, rtol: float, atol: float, max_step: float = 0.0,
+                    linear_solver: str = "superlu-mt") -> Integrator:
     """Integrator by name: ``ida``, ``scipy-bdf`` or ``scipy-radau``."""
     if method == "ida":
-        return IDAIntegrator(model, rtol, atol, max_step)
+        return IDAIntegrator(model, rtol, atol, max_step, linear_solver)
     if method.startswith("scipy-"):
         return ScipyIntegrator(model, rtol, atol, max_step, method=method.split("-", 1)[1])
     raise ValueError(f"unknown integrator method {method!r}: must be ida, scipy-bdf or scipy-radau")

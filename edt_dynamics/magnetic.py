@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._jit import jit
 from .frames import rot3
 from .parameters import EnvironmentParameters
 
@@ -60,6 +61,7 @@ class Dipole:
         return rot3(theta).T @ self.u_ECEF
 
 
+@jit
 def dipole_field(mu_M: float, u: np.ndarray, R: np.ndarray) -> np.ndarray:
     """Eq. (23) at positions ``R``.
 
@@ -81,4 +83,8 @@ def dipole_field(mu_M: float, u: np.ndarray, R: np.ndarray) -> np.ndarray:
     inv_r3 = 1.0 / (r2 * np.sqrt(r2))
     uR = u[0] * R[0] + u[1] * R[1] + u[2] * R[2]
     k = 3.0 * uR / r2
-    return mu_M * inv_r3 * np.stack([u[0] - k * R[0], u[1] - k * R[1], u[2] - k * R[2]])
+    B = np.empty_like(R)
+    B[0] = mu_M * inv_r3 * (u[0] - k * R[0])
+    B[1] = mu_M * inv_r3 * (u[1] - k * R[1])
+    B[2] = mu_M * inv_r3 * (u[2] - k * R[2])
+    return B

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._jit import jit
 from .frames import C_ON_from_elements
 
 
@@ -44,23 +45,38 @@ class OrbitKinematics:
     omega_dot_ON_O: np.ndarray
 
 
-def orbit_kinematics(elements: np.ndarray, mu: float) -> OrbitKinematics:
-    """Evaluate eqs. (5)-(6) and the F_O attitude for ``elements``."""
-    a, e, raan, inc, argp, nu = elements
+@jit
+def kepler_frame(elements: np.ndarray, mu: float):
+    """Compiled core of :func:`orbit_kinematics`: ``(l, h, r, C_ON, w, w_dot)``.
+
+    ``w = h / r^2`` (eq. 5) and ``w_dot = -2 mu e sin(nu) / r^3`` (eq. 6) are
+    the o2 components of omega_{O/N} and its derivative.
+    """
+    a, e, raan, inc, argp, nu = elements[0], elements[1], elements[2], elements[3], elements[4], elements[5]
     l = a * (1.0 - e * e)
     h = math.sqrt(mu * l)
     r = l / (1.0 + e * math.cos(nu))
-    w = h / (r * r)
-    wdot = -2.0 * mu * e * math.sin(nu) / r**3
+    return l, h, r, C_ON_from_elements(raan, inc, argp, nu), h / (r * r), -2.0 * mu * e * math.sin(nu) / r**3
+
+
+def orbit_kinematics(elements: np.ndarray, mu: float) -> OrbitKinematics:
+    """Evaluate eqs. (5)-(6) and the F_O attitude for ``elements``."""
+    l, h, r, C_ON, w, wdot = kepler_frame(np.asarray(elements, dtype=float), mu)
     return OrbitKinematics(
-        l=l, h=h, r=r,
-        C_ON=C_ON_from_elements(raan, inc, argp, nu),
+        l=l, h=h, r=r, C_ON=C_ON,
         omega_ON_O=np.array([0.0, w, 0.0]),
         omega_dot_ON_O=np.array([0.0, wdot, 0.0]),
     )
 
 
 def gauss_rates(elements: np.ndarray, a_D_O: np.ndarray, kin: OrbitKinematics) -> np.ndarray:
+    """Gauss's variational equations (7)-(12); see :func:`gauss_equations`."""
+    return gauss_equations(np.asarray(elements, dtype=float), np.asarray(a_D_O, dtype=float),
+                           kin.l, kin.h, kin.r)
+
+
+@jit
+def gauss_equations(elements: np.ndarray, a_D_O: np.ndarray, l: float, h: float, r: float) -> np.ndarray:
     """Gauss's variational equations (7)-(12).
 
     Parameters
@@ -69,17 +85,17 @@ def gauss_rates(elements: np.ndarray, a_D_O: np.ndarray, kin: OrbitKinematics) -
         ``(a, e, Omega, I, omega, nu)``.
     a_D_O : (3,) array
         Disturbance acceleration in F_O (m/s^2): 1 along-track, 2 normal, 3 radial.
-    kin : OrbitKinematics
-        Kinematics of the same elements.
+    l, h, r : float
+        Orbit parameter (m), specific angular momentum (m^2/s) and radius (m)
+        of the same elements.
 
     Returns
     -------
     (6,) array
         Time derivatives of the elements.
     """
-    a, e, _, inc, argp, nu = elements
-    aD1, aD2, aD3 = a_D_O
-    l, h, r = kin.l, kin.h, kin.r
+    a, e, inc, argp, nu = elements[0], elements[1], elements[3], elements[4], elements[5]
+    aD1, aD2, aD3 = a_D_O[0], a_D_O[1], a_D_O[2]
     snu, cnu = math.sin(nu), math.cos(nu)
     su, cu = math.sin(argp + nu), math.cos(argp + nu)
     sI = math.sin(inc)

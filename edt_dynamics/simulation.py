@@ -32,13 +32,15 @@ class Simulation:
     config : SimulationConfig
     forcing : callable, optional
         Manufactured-solution forcing (see :mod:`edt_dynamics.mms`).
-    y0 : array, optional
-        Initial state; default :func:`edt_dynamics.initial.initial_state`.
+    y0 : array or callable, optional
+        Initial state, or a function of the model returning it; default
+        :func:`edt_dynamics.initial.initial_state`.
     integrator : str, optional
         Override ``config.integrator.method``.
     """
 
-    def __init__(self, config: SimulationConfig, forcing=None, y0: np.ndarray | None = None,
+    def __init__(self, config: SimulationConfig, forcing=None,
+                 y0: np.ndarray | Callable[[EDTModel], np.ndarray] | None = None,
                  integrator: str | None = None):
         self.config = config
         self.model = EDTModel(config, forcing)
@@ -47,7 +49,9 @@ class Simulation:
             self.model, integrator or ic.method, ic.rtol, ic.atol, ic.max_step
         )
         self.t = 0.0
-        self.y = initial_state(self.model) if y0 is None else np.array(y0, dtype=float)
+        if y0 is None:
+            y0 = initial_state
+        self.y = np.array(y0(self.model) if callable(y0) else y0, dtype=float)
         if self.y.shape != (self.model.layout.size,):
             raise ValueError(f"y0 has shape {self.y.shape}, expected ({self.model.layout.size},)")
         self.integrator.restart(self.t, self.y)

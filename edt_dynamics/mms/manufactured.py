@@ -27,11 +27,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import state as S
-from ..initial import initial_globals
-from ..magnetic import dipole_field
-from ..model import make_frames
+from ..initial import initial_elements, initial_globals
+from ..kernels import manufactured_forcing
 from ..orbit import orbit_kinematics
-from ..tether.tension import tension, tension_gradient
 
 # f(t) -> (value, first derivative, second derivative)
 TimeFunction = Callable[[float], tuple[float, float, float]]
@@ -140,8 +138,6 @@ class ManufacturedSolution:
 def fem_solution(config, A=(50.0, 25.0, 10.0, 2 * math.pi / 180, math.pi / 180)) -> ManufacturedSolution:
     """The FEM manufactured solution, eqs. (74)-(78) with erratum 2 of NOTES.md."""
     L = config.tether.length
-    from ..initial import initial_elements
-
     kin = orbit_kinematics(initial_elements(config), config.environment.mu)
     n = kin.h / kin.r**2
     A1, A2, A3, A4, A5 = A
@@ -154,58 +150,37 @@ def fem_solution(config, A=(50.0, 25.0, 10.0, 2 * math.pi / 180, math.pi / 180))
 
 
 class ManufacturedForcing:
-    """The forcing ``(f_T, f_L / m_B)`` for a manufactured solution, in F_E components.
+    """The forcing ``(f_T, f_L / m_B)`` for a manufactured solution, in F_O components.
 
-    Called by the model as ``forcing(t, model, frames, y)``; returns f_T at the
-    model's quadrature points, (3, P) (m/s^2), and f_L / m_B (3,) (m/s^2).
+    Called by the model as ``forcing(t, model, y)``; returns f_T at the
+    model's quadrature points, (3, P), and f_L / m_B, (3,) (m/s^2). Only the
+    orbit and attitude parts of ``y`` are read. The vectors are built in the
+    manufactured tether frame F_E* and returned in F_O, which F_E* and the
+    discrete F_E share.
     """
 
     def __init__(self, solution: ManufacturedSolution):
         self.solution = solution
+        self._tables: dict[int, tuple] = {}
 
-    def __call__(self, t: float, model, fr, y: np.ndarray):
+    def _spatial_tables(self, model):
+        """S, S', S'' at the quadrature points and S, S' at the ends (cached per model)."""
+        key = id(model.tether)
+        if key not in self._tables:
+            sp = [f(model.s_quad) for f in self.solution.space]
+            ends = [f(np.array([0.0, model.L])) for f in self.solution.space]
+            quad = tuple(np.ascontiguousarray([x[k] for x in sp]) for k in range(3))
+            end = tuple(np.ascontiguousarray([x[k] for x in ends]) for k in range(2))
+            self._tables[key] = quad + end
+        return self._tables[key]
+
+    def __call__(self, t: float, model, y: np.ndarray):
         sol = self.solution
         lib, alpha_dd, beta_dd = sol.libration(t)
-        fr_star = make_frames(y[S.ORBIT], lib, model.mu)
-        ends = sol.fields(t, np.array([0.0, model.L]))
-        T0, TL = self._end_tensions(model, ends)
-        r_L, r_L_dot, r_L_ddot = ends["r"][2, 1], ends["r_t"][2, 1], ends["r_tt"][2, 1]
-        body = model.body_chain(fr_star, y[: S.N_GLOBAL], r_L, r_L_dot, T0, TL)
-
-        _, beta, ad, bd = lib
-        B_L_required = np.array([
-            r_L * (alpha_dd * math.cos(beta) - ad * bd * math.sin(beta)), r_L * beta_dd, r_L_ddot,
-        ])  # NOTES.md item 8
-        f_L = B_L_required - body.B_L
-
-        f_T = self._tether_forcing(t, model, fr_star, body, alpha_dd, beta_dd)
-        C = fr.C_EO @ fr_star.C_EO.T  # F_E* -> F_E
-        return C @ f_T, C @ f_L
-
-    @staticmethod
-    def _end_tensions(model, ends):
-        d, dd = ends["r_s"].copy(), ends["r_st"]
-        d[2] -= 1.0
-        T1, T2, T3, _ = tension(model.EA, model.c, d[0], d[1], d[2], dd[0], dd[1], dd[2])
-        T = np.stack([T1, T2, T3], axis=1)
-        return T[0], T[1]
-
-    def _tether_forcing(self, t, model, fr_star, body, alpha_dd, beta_dd):
-        """f_T of eq. (67) at the quadrature points, F_E* components."""
-        F = self.solution.fields(t, model.s_quad)
-        w = fr_star.omega_EN
-        W = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
-        wd = fr_star.omega_dot_EN(alpha_dd, beta_dd)
-        Wd = np.array([[0.0, -wd[2], wd[1]], [wd[2], 0.0, -wd[0]], [-wd[1], wd[0], 0.0]])
-        r_ddot = F["r_tt"] + (Wd + W @ W) @ F["r"] + 2.0 * W @ F["r_t"]  # eq. (25)
-
-        R = body.r_A[:, None] + body.p_A[:, None] + F["r"]
-        R2 = np.sum(R * R, axis=0)
-        rA2 = float(body.r_A @ body.r_A)
-        tidal = -model.mu * (R / (R2 * np.sqrt(R2)) - body.r_A[:, None] / (rA2 * math.sqrt(rA2)))
-        _, dT_ds = tension_gradient(model.EA, model.c, F["r_s"], F["r_ss"], F["r_st"], F["r_sst"])
-        f = r_ddot - tidal - dT_ds / model.rho + (body.a_D + body.p_A_ddot)[:, None]
-        if model.current != 0.0 and model.dipole.mu_M != 0.0:
-            B = dipole_field(model.dipole.mu_M, fr_star.C_EN @ model.dipole.axis_N(t), R)
-            f -= model.current / model.rho * np.cross(F["r_s"], B, axis=0)
-        return f
+        a = np.array([f(t) for f in sol.time])
+        k_lorentz = model.current / model.rho if model.dipole.mu_M != 0.0 else 0.0
+        return manufactured_forcing(
+            a, lib, np.array([alpha_dd, beta_dd]), *self._spatial_tables(model), model.s_quad,
+            y[: S.N_GLOBAL], model.L, model.dipole.axis_N(t), model.dipole.mu_M, k_lorentz,
+            model.EA, model.c, model.rho, *model._body_args,
+        )

@@ -27,7 +27,52 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from .._jit import jit
+
 FIELDS = ("u", "v", "w", "du", "dv", "dw")
+
+
+@jit
+def csr_matvec(indptr, indices, data, x):
+    """``A @ x`` for a CSR matrix given by its arrays (avoids scipy's per-call overhead)."""
+    n = indptr.size - 1
+    out = np.zeros(n)
+    for i in range(n):
+        acc = 0.0
+        for k in range(indptr[i], indptr[i + 1]):
+            acc += data[k] * x[indices[k]]
+        out[i] = acc
+    return out
+
+
+@jit
+def csr_matvec2(indptr, indices, data, x, z):
+    """``A @ x`` and ``A @ z`` in one pass."""
+    n = indptr.size - 1
+    out_x = np.zeros(n)
+    out_z = np.zeros(n)
+    for i in range(n):
+        ax = 0.0
+        az = 0.0
+        for k in range(indptr[i], indptr[i + 1]):
+            ax += data[k] * x[indices[k]]
+            az += data[k] * z[indices[k]]
+        out_x[i] = ax
+        out_z[i] = az
+    return out_x, out_z
+
+
+class _CSR:
+    """A CSR matrix's arrays, for the compiled products."""
+
+    def __init__(self, matrix):
+        m = sp.csr_matrix(matrix)
+        m.sort_indices()
+        self.indptr, self.indices, self.data = m.indptr, m.indices, m.data.astype(float)
+        self.shape = m.shape
+
+    def __matmul__(self, x):
+        return csr_matvec(self.indptr, self.indices, self.data, x)
 
 
 @dataclass
@@ -81,11 +126,15 @@ class TetherDiscretisation:
     evaluator: object
     fit: object
     _lu: object = field(default=None, repr=False)
-    _basis_T: sp.csr_matrix = field(default=None, repr=False)
+    _basis_T: _CSR = field(default=None, repr=False)
+    _basis: _CSR = field(default=None, repr=False)
+    _mass: _CSR = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         self._lu = spla.splu(sp.csc_matrix(self.mass))
-        self._basis_T = sp.csr_matrix(self.basis.T)
+        self._basis = _CSR(self.basis)
+        self._basis_T = _CSR(self.basis.T)
+        self._mass = _CSR(self.mass)
 
     @property
     def n_points(self) -> int:
@@ -96,6 +145,16 @@ class TetherDiscretisation:
         """``(6, P)`` array of u, v, w, u', v', w' at the quadrature points; q may be (n_q, k)."""
         out = self.basis @ q
         return out.reshape((6, self.n_points) + out.shape[1:])
+
+    def fields_and_rates(self, q: np.ndarray, q_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Fields of ``q`` and of ``q_dot`` at the quadrature points, each ``(6, P)``."""
+        b = self._basis
+        x, z = csr_matvec2(b.indptr, b.indices, b.data, q, q_dot)
+        return x.reshape(6, self.n_points), z.reshape(6, self.n_points)
+
+    def mass_times(self, x: np.ndarray) -> np.ndarray:
+        """``mass @ x``."""
+        return self._mass @ x
 
     def project(self, f: np.ndarray, T_over_rho: np.ndarray) -> np.ndarray:
         """Weak-form load ``int f N_i - int (T/rho) N_i'`` for every row (units of f times m).
@@ -108,6 +167,10 @@ class TetherDiscretisation:
             Tension over linear density (m^2/s^2).
         """
         g = np.concatenate([f * self.weights, -T_over_rho * self.weights]).ravel()
+        return self._basis_T @ g
+
+    def project_weighted(self, g: np.ndarray) -> np.ndarray:
+        """Weak-form load from already weighted point values ``g`` (6P,) in the basis layout."""
         return self._basis_T @ g
 
     def solve_mass(self, rhs: np.ndarray) -> np.ndarray:

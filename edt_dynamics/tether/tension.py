@@ -13,7 +13,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._jit import jit
 
+
+@jit
 def tension(EA: float, c: float, du, dv, dw, dud, dvd, dwd):
     """Tension vector T in F_E components, eq. (20).
 
@@ -41,6 +44,7 @@ def tension(EA: float, c: float, du, dv, dw, dud, dvd, dwd):
     return k * du, k * dv, k * (1.0 + dw), strain
 
 
+@jit
 def tension_gradient(EA: float, c: float, r1, r2, rd1, rd2):
     """Tension T and its arc-length derivative dT/ds for a smooth field.
 
@@ -65,10 +69,11 @@ def tension_gradient(EA: float, c: float, r1, r2, rd1, rd2):
     norm = np.sqrt(1.0 + e2)
     strain = e2 / (1.0 + norm)
     tau = r1 / norm
-    strain_s = np.sum(tau * r2, axis=0)
+    strain_s = tau[0] * r2[0] + tau[1] * r2[1] + tau[2] * r2[2]
     tau_s = (r2 - tau * strain_s) / norm
-    rate = np.sum(tau * rd1, axis=0)
-    rate_s = np.sum(tau_s * rd1, axis=0) + np.sum(tau * rd2, axis=0)
+    rate = tau[0] * rd1[0] + tau[1] * rd1[1] + tau[2] * rd1[2]
+    rate_s = (tau_s[0] * rd1[0] + tau_s[1] * rd1[1] + tau_s[2] * rd1[2]
+              + tau[0] * rd2[0] + tau[1] * rd2[1] + tau[2] * rd2[2])
     mag = EA * (strain + c * rate)
     mag_s = EA * (strain_s + c * rate_s)
     return mag * tau, mag_s * tau + mag * tau_s

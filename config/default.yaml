@@ -1,0 +1,69 @@
+# Default edt_sim parameters: the Table 1 scenario of Ellis & Hall (2009), plus the
+# defaults that shared/paper/NOTES.md fixes where the paper is silent (orbit,
+# Earth, IGRF-14 2025.0 dipole, discretisation, integrator, run settings).
+# Equal to SimulationConfig(); generated with edt_dynamics.config.dump_config.
+# Use with:  --ros-args --params-file config/default.yaml
+# Keep floats written as floats (20000.0, not 20000): ROS parameter types are strict.
+edt_sim:
+  ros__parameters:
+    tether:
+      length: 20000.0
+      youngs_modulus: 70000000000.0
+      diameter: 0.001
+      linear_density: 0.0025
+      damping: 0.06
+    body_a:
+      mass: 500.0
+      inertia:
+      - 300.0
+      - 400.0
+      - 200.0
+      attachment:
+      - 0.0
+      - 0.0
+      - 1.0
+    body_b:
+      mass: 50.0
+      inertia:
+      - 30.0
+      - 40.0
+      - 20.0
+      attachment:
+      - 0.0
+      - 0.0
+      - -0.1
+    orbit:
+      semi_major_axis: 6778137.0
+      eccentricity: 0.001
+      inclination_deg: 51.6
+      raan_deg: 0.0
+      arg_periapsis_deg: 0.0
+      true_anomaly_deg: 0.0
+    environment:
+      mu: 398600441800000.0
+      earth_radius: 6371200.0
+      rotation_rate: 7.2921159e-05
+      greenwich_angle: 0.0
+      igrf_g10_nT: -29350.0
+      igrf_g11_nT: -1410.3
+      igrf_h11_nT: 4545.5
+      magnetic_field: true
+    discretization:
+      method: fem
+      num_elements: 10
+      quadrature: gauss
+      quadrature_points: 0
+    integrator:
+      method: ida
+      rtol: 1.0e-08
+      atol: 1.0e-08
+      max_step: 0.0
+    scenario:
+      current: 1.0
+      duration: 5553.6
+      output_interval: 10.0
+      initial_tether: stretched
+    model:
+      tether_force_on_orbit: true
+      tether_torques: true
+      gravity_gradient_torque: true

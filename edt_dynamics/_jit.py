@@ -1,0 +1,18 @@
+"""The one place that configures numba for the compiled kernels.
+
+``jit`` compiles with ``cache=True`` (compiled code is kept in ``__pycache__``,
+so only the first run on a machine pays the compile time) and ``nogil``.
+Setting ``EDT_NO_JIT=1`` runs everything as plain Python, e.g. to debug.
+"""
+
+from __future__ import annotations
+
+import os
+
+if os.environ.get("EDT_NO_JIT") == "1":
+    def jit(func):
+        return func
+else:
+    from numba import njit
+
+    jit = njit(cache=True, nogil=True)

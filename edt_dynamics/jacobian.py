@@ -1,0 +1,193 @@
+"""Sparse Jacobian ``dR/dy + cj dR/dy'`` of the residual form, by coloured finite differences.
+
+IDA asks for ``J = dR/dy + cj dR/dy'`` whenever its step size or order makes
+the iteration matrix stale. The residual is affine in ``y'``
+(``R = A(y) y' - b(y)``), and for this problem both parts change slowly
+along the solution, while ``cj`` changes with every step-size change. So the
+two parts are kept separately:
+
+- ``dR/dy`` by finite differences, one residual call per column colour
+  (columns that share no row are perturbed together);
+- ``dR/dy'``: identity on the global and position rows, the mass matrix on
+  the tether rows, and five columns (alpha'', beta'', omega_A') by finite
+  differences of the (linear) dependence of the tether rows on them;
+
+and the pair is reused, with the new ``cj``, until it is ``refresh_every``
+calls old or IDA asks twice at the same time (a convergence failure). This
+is the Jacobian reuse of scipy's BDF and of MATLAB's ode15s; it changes
+only how fast Newton converges, never the accuracy of the solution.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from . import state as S
+
+
+def colour_columns(pattern: sp.csc_matrix) -> np.ndarray:
+    """Greedy colouring: columns of one colour have no row in common.
+
+    Returns
+    -------
+    (n,) int array
+        Colour of every column.
+    """
+    pattern = sp.csc_matrix(pattern)
+    n_rows, n_cols = pattern.shape
+    colours = -np.ones(n_cols, dtype=int)
+    used_rows: list[np.ndarray] = []
+    order = np.argsort(-np.diff(pattern.indptr), kind="stable")  # densest first
+    for j in order:
+        rows = pattern.indices[pattern.indptr[j]:pattern.indptr[j + 1]]
+        for c, mask in enumerate(used_rows):
+            if not mask[rows].any():
+                colours[j] = c
+                mask[rows] = True
+                break
+        else:
+            mask = np.zeros(n_rows, dtype=bool)
+            mask[rows] = True
+            used_rows.append(mask)
+            colours[j] = len(used_rows) - 1
+    return colours
+
+
+class ColouredJacobian:
+    """IDA ``jacfn`` for the model's residual, filling the CSC data of ``pattern``.
+
+    Parameters
+    ----------
+    model : EDTModel
+    pattern : sparse matrix
+        Structural sparsity (:meth:`EDTModel.jacobian_sparsity`); its CSC
+        index order is the order of IDA's ``JJ`` array.
+    refresh_every : int
+        Re-evaluate the finite-difference parts after this many calls.
+    """
+
+    #: y' columns on which the tether rows depend (besides the mass matrix)
+    YP_COLUMNS = np.array([S.ALPHA_DOT, S.BETA_DOT, *range(S.OMEGA_A.start, S.OMEGA_A.stop)])
+
+    def __init__(self, model, pattern: sp.csc_matrix, refresh_every: int = 20):
+        self.model = model
+        self.pattern = sp.csc_matrix(pattern, dtype=float)
+        self.pattern.sort_indices()
+        self.refresh_every = refresh_every
+        self.n = self.pattern.shape[0]
+        self.colours = colour_columns(self.pattern)
+        self.n_colours = int(self.colours.max()) + 1
+        indptr, indices = self.pattern.indptr, self.pattern.indices
+        self._col_of_entry = np.repeat(np.arange(self.n), np.diff(indptr))
+        self._row_of_entry = indices
+        self._groups = [np.nonzero(self.colours == c)[0] for c in range(self.n_colours)]
+        self._entries = [np.nonzero(self.colours[self._col_of_entry] == c)[0] for c in range(self.n_colours)]
+        self._Jyp_const = self._constant_yp_part()
+        self._Jy = np.zeros(self.pattern.nnz)
+        self._Jyp = self._Jyp_const.copy()
+        self._age = None
+        self._last_t = None
+        self.n_evaluations = 0  # finite-difference Jacobian evaluations
+        self._res = np.zeros(self.n)
+
+    def _entry_lookup(self, matrix: sp.spmatrix) -> np.ndarray:
+        """CSC data of ``matrix`` scattered onto the pattern's entries (must be a subset)."""
+        m = sp.csc_matrix(matrix)
+        m.sort_indices()
+        out = np.zeros(self.pattern.nnz)
+        lookup = {(r, c): k for k, (r, c) in enumerate(zip(self._row_of_entry, self._col_of_entry))}
+        coo = m.tocoo()
+        for r, c, v in zip(coo.row, coo.col, coo.data):
+            out[lookup[(r, c)]] += v
+        return out
+
+    def _constant_yp_part(self) -> np.ndarray:
+        lay = self.model.layout
+        n_g, n_q = S.N_GLOBAL, self.model.tether.n_q
+        eye = sp.identity(n_g + n_q, format="csc")
+        blocks = sp.block_diag([eye, self.model.tether.mass], format="csc")
+        assert blocks.shape == (lay.size, lay.size)
+        data = self._entry_lookup(blocks)
+        self._yp_entries = np.nonzero(np.isin(self._col_of_entry, self.YP_COLUMNS))[0]
+        data[self._yp_entries] = 0.0  # these columns are differenced in full
+        return data
+
+    def _step(self, v: np.ndarray) -> np.ndarray:
+        return 1e-7 * np.maximum(np.abs(v), 1e-4)
+
+    def _evaluate(self, t: float, y: np.ndarray, yp: np.ndarray, r0: np.ndarray) -> None:
+        """Finite-difference dR/dy (coloured) and the y' columns of dR/dy'."""
+        res, rows, cols = self._res, self._row_of_entry, self._col_of_entry
+        h = self._step(y)
+        for group, entries in zip(self._groups, self._entries):
+            y_pert = y.copy()
+            y_pert[group] += h[group]
+            self.model.residual(t, y_pert, yp, res)
+            self._Jy[entries] = (res[rows[entries]] - r0[rows[entries]]) / h[cols[entries]]
+        self._Jyp[:] = self._Jyp_const
+        hp = self._step(yp)
+        for j in self.YP_COLUMNS:
+            yp_pert = yp.copy()
+            yp_pert[j] += hp[j]
+            self.model.residual(t, y, yp_pert, res)
+            entries = self._yp_entries[cols[self._yp_entries] == j]
+            self._Jyp[entries] = (res[rows[entries]] - r0[rows[entries]]) / hp[j]
+        self.n_evaluations += 1
+        self._age = 0
+
+    def update(self, t, y, yp, res) -> None:
+        """Re-evaluate the finite-difference parts if stale (IDA's setup call)."""
+        retry = self._last_t is not None and t == self._last_t
+        if self._age is None or retry or self._age >= self.refresh_every:
+            self._evaluate(t, np.asarray(y), np.asarray(yp), np.asarray(res))
+        self._age += 1
+        self._last_t = t
+
+    def __call__(self, t, y, yp, res, cj, JJ) -> None:
+        """IDA ``jacfn``: fill the CSC data ``JJ`` with ``dR/dy + cj dR/dy'``."""
+        self.update(t, y, yp, res)
+        JJ[:] = self._Jy + cj * self._Jyp
+
+    def yp_matrix(self) -> sp.csc_matrix:
+        """The current ``dR/dy'`` as a scipy CSC matrix."""
+        return sp.csc_matrix((self._Jyp, self.pattern.indices, self.pattern.indptr), shape=self.pattern.shape)
+
+    def matrix(self, cj: float) -> sp.csc_matrix:
+        """The current ``dR/dy + cj dR/dy'`` as a scipy CSC matrix."""
+        return sp.csc_matrix((self._Jy + cj * self._Jyp, self.pattern.indices, self.pattern.indptr),
+                             shape=self.pattern.shape)
+
+
+class LUPreconditioner:
+    """Exact-LU preconditioner and matrix-vector product for IDA's GMRES.
+
+    With the preconditioner an LU factorisation (scipy's SuperLU) of the
+    same matrix the product uses, GMRES converges in one or two iterations:
+    this is a direct sparse solve driven through IDA's iterative interface,
+    which here costs less per step than IDA's built-in SuperLU_MT.
+    """
+
+    def __init__(self, jacobian: ColouredJacobian):
+        import scipy.sparse.linalg as spla
+
+        self._splu = spla.splu
+        self.jacobian = jacobian
+        self._lu = None
+        self._A = None
+        self._cj = None
+        self.n_factorisations = 0
+
+    def setup(self, t, y, yp, res, cj) -> None:
+        self.jacobian.update(t, y, yp, res)
+        self._A = self.jacobian.matrix(cj)
+        self._cj = cj
+        self._lu = self._splu(self._A, permc_spec="COLAMD")
+        self.n_factorisations += 1
+
+    def solve(self, t, y, yp, res, rvec, zvec, cj, delta) -> None:
+        zvec[:] = self._lu.solve(np.asarray(rvec))
+
+    def jac_times(self, t, y, yp, res, v, Jv, cj) -> None:
+        v = np.asarray(v)
+        Jv[:] = self._A @ v + (cj - self._cj) * (self.jacobian.yp_matrix() @ v)

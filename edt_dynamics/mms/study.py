@@ -1,0 +1,172 @@
+"""The FEM refinement study of paper Sec. III.A: errors (69), ratios and observed orders (73).
+
+Each refinement level runs the manufactured problem of :func:`fem_solution`
+for 2 pi s and scores u, v and w against the manufactured fields on one fixed
+grid of points in s_bar and t, the same for every level (NOTES.md).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..parameters import SimulationConfig
+from ..simulation import Simulation
+from .manufactured import ManufacturedForcing, fem_solution
+
+COMPONENTS = ("u", "v", "w")
+
+
+@dataclass(frozen=True)
+class ErrorGrid:
+    """Fixed space-time grid of the error norm (69).
+
+    Attributes
+    ----------
+    n_s : int
+        Points in s_bar, uniformly spaced on [0, L] (ends included).
+    n_t : int
+        Times, uniformly spaced on (0, t_end] (t = 0 is the initial condition).
+    t_end : float
+        Final time (s); the paper runs 2 pi s.
+    """
+
+    n_s: int = 201
+    n_t: int = 64
+    t_end: float = 2.0 * math.pi
+
+    def s(self, L: float) -> np.ndarray:
+        return np.linspace(0.0, L, self.n_s)
+
+    def t(self) -> np.ndarray:
+        return np.linspace(0.0, self.t_end, self.n_t + 1)[1:]
+
+
+def mms_config(base: SimulationConfig | None = None, num_elements: int = 8, quadrature: str = "gauss",
+               points: int = 0, rtol: float = 1e-12, atol: float = 1e-12,
+               integrator: str = "ida") -> SimulationConfig:
+    """The MMS configuration: Table 1, e = 0.01 (NOTES.md), given discretisation and tolerances."""
+    base = base or SimulationConfig().replace(orbit={"eccentricity": 0.01})
+    return base.replace(
+        discretization={"num_elements": num_elements, "quadrature": quadrature, "quadrature_points": points},
+        integrator={"rtol": rtol, "atol": atol, "method": integrator},
+    )
+
+
+@dataclass
+class LevelResult:
+    """One refinement level.
+
+    Attributes
+    ----------
+    num_elements : int
+    error : dict
+        RMS error (69) of u, v, w (m).
+    libration_error : dict
+        Largest |alpha - alpha*|, |beta - beta*| on the grid times (rad).
+    work : dict
+        Integrator work counts and wall time (s).
+    """
+
+    num_elements: int
+    error: dict
+    libration_error: dict
+    work: dict = field(default_factory=dict)
+
+
+def run_level(config: SimulationConfig, grid: ErrorGrid = ErrorGrid()) -> LevelResult:
+    """Run one manufactured-solution problem and score it on ``grid``."""
+    solution = fem_solution(config)
+    forcing = ManufacturedForcing(solution)
+    sim = Simulation(config, forcing=forcing, y0=solution.initial_state)
+    start = time.perf_counter()
+    traj = sim.run(grid.t_end, 0.0, times=grid.t())
+    wall = time.perf_counter() - start
+    lay, tether = sim.model.layout, sim.model.tether
+    s = grid.s(config.tether.length)
+    sq = np.zeros(3)
+    lib = np.zeros(2)
+    for k, tk in enumerate(traj.t):
+        numeric = tether.evaluate(s, traj.y[k, lay.q])[0:3]
+        sq += np.sum((numeric - solution.displacements(tk, s)) ** 2, axis=1)
+        exact_lib, _, _ = solution.libration(tk)
+        lib = np.maximum(lib, np.abs(traj.y[k, 20:22] - exact_lib[0:2]))
+    rms = np.sqrt(sq / (s.size * traj.t.size))
+    work = dict(traj.work)
+    work["wall_s"] = wall
+    return LevelResult(
+        num_elements=config.discretization.num_elements,
+        error=dict(zip(COMPONENTS, rms.tolist(), strict=True)),
+        libration_error=dict(alpha=float(lib[0]), beta=float(lib[1])),
+        work=work,
+    )
+
+
+def observed_orders(elements: list[int], errors: list[float]) -> tuple[list, list]:
+    """Error ratios and observed orders p = ln(e1/e2) / ln(r), eq. (73); first entries None."""
+    ratio, order = [None], [None]
+    for k in range(1, len(elements)):
+        rat = errors[k - 1] / errors[k]
+        ratio.append(rat)
+        order.append(math.log(rat) / math.log(elements[k] / elements[k - 1]))
+    return ratio, order
+
+
+def _run_level_args(args):
+    config, grid = args
+    return run_level(config, grid)
+
+
+def fem_study(elements: list[int], base: SimulationConfig | None = None, quadrature: str = "gauss",
+              points: int = 0, rtol: float = 1e-12, atol: float = 1e-12, integrator: str = "ida",
+              grid: ErrorGrid = ErrorGrid(), jobs: int = 1,
+              progress: Callable[[LevelResult], None] | None = None) -> dict:
+    """Run the refinement study and return the results as a JSON-ready dict.
+
+    Parameters
+    ----------
+    elements : list of int
+        Numbers of elements, increasing (the paper: 2, 4, 8, 16, 32).
+    jobs : int
+        Levels run in parallel processes (1 = in this process).
+    progress : callable, optional
+        Called with each finished level.
+    """
+    elements = sorted(int(n) for n in elements)
+    configs = [mms_config(base, n, quadrature, points, rtol, atol, integrator) for n in elements]
+    start = time.perf_counter()
+    results: list[LevelResult] = []
+    if jobs > 1:
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            for res in pool.map(_run_level_args, [(c, grid) for c in configs]):
+                results.append(res)
+                if progress:
+                    progress(res)
+    else:
+        for c in configs:
+            res = run_level(c, grid)
+            results.append(res)
+            if progress:
+                progress(res)
+    wall = time.perf_counter() - start
+    out: dict = {"elements": elements}
+    for comp in COMPONENTS:
+        err = [r.error[comp] for r in results]
+        ratio, order = observed_orders(elements, err)
+        out[comp] = {"error": err, "ratio": ratio, "order": order}
+    out["libration_error"] = [r.libration_error for r in results]
+    out["work"] = [r.work for r in results]
+    out["settings"] = {
+        "rtol": rtol, "atol": atol, "integrator": integrator, "quadrature": quadrature,
+        "quadrature_points": configs[0].discretization.points,
+        "error_grid": {"n_s": grid.n_s, "n_t": grid.n_t, "t_end": grid.t_end,
+                       "s": "uniform on [0, L], ends included", "t": "uniform on (0, t_end]"},
+        "eccentricity": configs[0].orbit.eccentricity, "jobs": jobs,
+        "wall_s": wall,
+    }
+    return out
