@@ -12,6 +12,7 @@ edt_sim:
       diameter: 0.001
       linear_density: 0.0025
       damping: 0.06
+      slack: true
     body_a:
       mass: 500.0
       inertia:
@@ -67,3 +68,4 @@ edt_sim:
       tether_force_on_orbit: true
       tether_torques: true
       gravity_gradient_torque: true
+      orbital_frame: paper

@@ -18,6 +18,7 @@ Unknown sections or fields are errors naming the key.
 from __future__ import annotations
 
 import dataclasses
+import re
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +27,21 @@ import yaml
 from .parameters import ParameterError, SimulationConfig
 
 DEFAULT_NODE_NAME = "edt_sim"
+
+
+class _RosLoader(yaml.SafeLoader):
+    """YAML loader that reads ``70e9`` and ``1e-8`` as floats, as ROS's parser does.
+
+    PyYAML follows YAML 1.1, where a float needs a dot (``7.0e10``); rcl's
+    parameter parser accepts any C float literal.
+    """
+
+
+_RosLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][-+]?[0-9]+)$"),
+    list("-+0123456789."),
+)
 
 
 def flatten(tree: dict, prefix: str = "") -> dict[str, Any]:
@@ -96,7 +112,7 @@ def load_config(
     """
     text = Path(path).read_text()
     try:
-        document = yaml.safe_load(text) or {}
+        document = yaml.load(text, Loader=_RosLoader) or {}
     except yaml.YAMLError as err:
         raise ParameterError(str(path), f": not valid YAML ({err})") from None
     return config_from_flat(ros_parameters_block(document, node_name), ignore=ignore)

@@ -132,7 +132,7 @@ def dcm_to_quat(C_NB: np.ndarray) -> np.ndarray:
 
 #: Gain (1/s) pulling |q| back to 1 in the quaternion kinematics; the exact
 #: solution keeps |q| = 1, so the term only damps the integrator's drift.
-QUATERNION_NORM_GAIN = 0.1
+QUATERNION_NORM_GAIN = 1.0
 
 
 @jit

@@ -24,6 +24,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from . import state as S
+from ._jit import jit
 
 
 def colour_columns(pattern: sp.csc_matrix) -> np.ndarray:
@@ -35,22 +36,33 @@ def colour_columns(pattern: sp.csc_matrix) -> np.ndarray:
         Colour of every column.
     """
     pattern = sp.csc_matrix(pattern)
-    n_rows, n_cols = pattern.shape
-    colours = -np.ones(n_cols, dtype=int)
-    used_rows: list[np.ndarray] = []
-    order = np.argsort(-np.diff(pattern.indptr), kind="stable")  # densest first
+    order = np.argsort(-np.diff(pattern.indptr), kind="stable").astype(np.int64)  # densest first
+    return _greedy_colours(pattern.indptr.astype(np.int64), pattern.indices.astype(np.int64),
+                           pattern.shape[0], order)
+
+
+@jit
+def _greedy_colours(indptr, indices, n_rows, order):
+    max_colours = 1024
+    used = np.zeros((max_colours, n_rows), dtype=np.bool_)
+    colours = -np.ones(indptr.size - 1, dtype=np.int64)
+    n_colours = 0
     for j in order:
-        rows = pattern.indices[pattern.indptr[j]:pattern.indptr[j + 1]]
-        for c, mask in enumerate(used_rows):
-            if not mask[rows].any():
-                colours[j] = c
-                mask[rows] = True
+        rows = indices[indptr[j]:indptr[j + 1]]
+        for c in range(max_colours):
+            free = True
+            for r in rows:
+                if used[c, r]:
+                    free = False
+                    break
+            if free:
                 break
         else:
-            mask = np.zeros(n_rows, dtype=bool)
-            mask[rows] = True
-            used_rows.append(mask)
-            colours[j] = len(used_rows) - 1
+            raise ValueError("more than 1024 colours needed")
+        colours[j] = c
+        n_colours = max(n_colours, c + 1)
+        for r in rows:
+            used[c, r] = True
     return colours
 
 
@@ -93,13 +105,14 @@ class ColouredJacobian:
 
     def _entry_lookup(self, matrix: sp.spmatrix) -> np.ndarray:
         """CSC data of ``matrix`` scattered onto the pattern's entries (must be a subset)."""
-        m = sp.csc_matrix(matrix)
-        m.sort_indices()
+        coo = sp.coo_matrix(matrix)
+        n = self.n
+        keys = self._col_of_entry.astype(np.int64) * n + self._row_of_entry  # increasing in CSC order
+        pos = np.searchsorted(keys, coo.col.astype(np.int64) * n + coo.row)
+        if np.any(keys[np.minimum(pos, keys.size - 1)] != coo.col.astype(np.int64) * n + coo.row):
+            raise ValueError("matrix has entries outside the sparsity pattern")
         out = np.zeros(self.pattern.nnz)
-        lookup = {(r, c): k for k, (r, c) in enumerate(zip(self._row_of_entry, self._col_of_entry))}
-        coo = m.tocoo()
-        for r, c, v in zip(coo.row, coo.col, coo.data):
-            out[lookup[(r, c)]] += v
+        np.add.at(out, pos, coo.data)
         return out
 
     def _constant_yp_part(self) -> np.ndarray:
@@ -120,7 +133,7 @@ class ColouredJacobian:
         """Finite-difference dR/dy (coloured) and the y' columns of dR/dy'."""
         res, rows, cols = self._res, self._row_of_entry, self._col_of_entry
         h = self._step(y)
-        for group, entries in zip(self._groups, self._entries):
+        for group, entries in zip(self._groups, self._entries, strict=True):
             y_pert = y.copy()
             y_pert[group] += h[group]
             self.model.residual(t, y_pert, yp, res)

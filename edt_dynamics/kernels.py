@@ -15,9 +15,8 @@ import numpy as np
 
 from ._jit import jit
 from .frames import C_EO_from_libration, cross, omega_EO_in_E, quat_rate, quat_to_dcm, skew
-from .magnetic import dipole_field
 from .orbit import gauss_equations, kepler_frame
-from .tether.tension import tension, tension_gradient
+from .tether.tension import tension
 
 
 @jit
@@ -61,21 +60,34 @@ def euler_rate(I, w, r_body, tether_torque, mu, gravity_gradient, tether_torques
 
 @jit
 def body_chain(r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, qA, wA, qB, wB, r_L, r_L_dot, T0, TL,
-               mu, mA, mB, IA, IB, pA_body, pB_body, force_on_orbit, tether_torques, gravity_gradient):
+               mu, mA, mB, IA, IB, pA_body, pB_body, force_on_orbit, tether_torques, gravity_gradient,
+               osculating_frame):
     """End-body chain: eqs. (1), (3), (4) and B_L of eq. (16).
+
+    With ``osculating_frame`` the orbital frame's rates get the disturbance
+    terms the paper drops (NOTES.md item 6): ``omega_ON += (r a_D2 / h) o3``
+    and ``omega_ON' += (a_D1 / r) o2``. The derivative of the o3 term needs
+    ``a_D2'`` (the rate of the end tension) and is still left out.
 
     Returns
     -------
     tuple
-        ``(r_A, a_D, omega_dot_A, omega_dot_B, C_EA, p_A, p_A_ddot, r_B, B_L)``:
-        G_A position (m), tether acceleration of A T(0)/m_A (m/s^2), body
-        angular accelerations (rad/s^2, body axes), A's body-to-F_E DCM,
-        p_A (m) and p_A'' (m/s^2), G_B position (m), B_L (m/s^2).
+        ``(r_A, a_D, omega_dot_A, omega_dot_B, C_EA, p_A, p_A_ddot, r_B, B_L,
+        omega_ON, omega_dot_ON, omega_EN)``: G_A position (m), tether
+        acceleration of A T(0)/m_A (m/s^2), body angular accelerations
+        (rad/s^2, body axes), A's body-to-F_E DCM, p_A (m) and p_A''
+        (m/s^2), G_B position (m), B_L (m/s^2), and the frame rates used.
     """
     o3 = C_EO[:, 2]
     r_A = r * o3
     a_D = T0 / mA if force_on_orbit else np.zeros(3)
     r_A_ddot = -mu / (r * r) * o3 + a_D
+    if osculating_frame:
+        h = math.sqrt(w_ON[0] ** 2 + w_ON[1] ** 2 + w_ON[2] ** 2) * r * r
+        a_D_O = C_EO.T @ a_D
+        w_ON = w_ON + (r * a_D_O[1] / h) * o3
+        wd_ON = wd_ON + (a_D_O[0] / r) * C_EO[:, 1]
+        w_EN = w_ON + w_EO
 
     C_EA = C_EN @ quat_to_dcm(qA)
     wdA = euler_rate(IA, wA, C_EA.T @ r_A, cross(pA_body, C_EA.T @ T0), mu, gravity_gradient, tether_torques)
@@ -96,12 +108,13 @@ def body_chain(r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, qA, wA, qB, wB, r_L, r_L_
         - cross(wd_ON + cross(w_ON, w_EO), rL_vec)
         - cross(w_EN, cross(w_EN, rL_vec)) - 2.0 * cross(w_EN, np.array([0.0, 0.0, r_L_dot]))
     )
-    return r_A, a_D, wdA, wdB, C_EA, p_A, pA_dd, r_B, B_L
+    return r_A, a_D, wdA, wdB, C_EA, p_A, pA_dd, r_B, B_L, w_ON, wd_ON, w_EN
 
 
 @jit
-def global_rates(y_glob, end_q, end_qd, r_L, r_L_dot, f_L_O, EA, c,
-                 mu, mA, mB, IA, IB, pA_body, pB_body, force_on_orbit, tether_torques, gravity_gradient):
+def global_rates(y_glob, end_q, end_qd, r_L, r_L_dot, f_L_O, EA, c, slack,
+                 mu, mA, mB, IA, IB, pA_body, pB_body, force_on_orbit, tether_torques, gravity_gradient,
+                 osculating_frame):
     """Derivatives of the 24 global states and what the tether rows need from the chain.
 
     Parameters
@@ -123,11 +136,11 @@ def global_rates(y_glob, end_q, end_qd, r_L, r_L_dot, f_L_O, EA, c,
     elements = y_glob[0:6]
     libration = y_glob[20:24]
     l, h, r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN = tether_frame(elements, libration, mu)
-    T0, TL = end_tensions(end_q, end_qd, EA, c)
-    r_A, a_D, wdA, wdB, C_EA, p_A, pA_dd, r_B, B_L = body_chain(
+    T0, TL = end_tensions(end_q, end_qd, EA, c, slack)
+    r_A, a_D, wdA, wdB, C_EA, p_A, pA_dd, r_B, B_L, w_ON, wd_ON, w_EN = body_chain(
         r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, y_glob[6:10], y_glob[10:13], y_glob[13:17],
         y_glob[17:20], r_L, r_L_dot, T0, TL, mu, mA, mB, IA, IB, pA_body, pB_body,
-        force_on_orbit, tether_torques, gravity_gradient,
+        force_on_orbit, tether_torques, gravity_gradient, osculating_frame,
     )
     B_L = B_L + C_EO @ f_L_O
     add, bdd = libration_accelerations(libration, r_L, B_L)
@@ -150,16 +163,16 @@ def libration_accelerations(libration, r_L, B_L):
 
 
 @jit
-def end_tensions(slopes, rates, EA, c):
+def end_tensions(slopes, rates, EA, c, slack):
     """T(0, t) and T(L, t) from the end slopes ``(2, 3)`` and their rates (N)."""
     T1, T2, T3, _ = tension(EA, c, slopes[:, 0], slopes[:, 1], slopes[:, 2],
-                            rates[:, 0], rates[:, 1], rates[:, 2])
+                            rates[:, 0], rates[:, 1], rates[:, 2], slack)
     return np.array([T1[0], T2[0], T3[0]]), np.array([T1[1], T2[1], T3[1]])
 
 
 @jit
 def pointwise_loads(pos, vel, s, weights, r_A, p_A, uniform, w_EN, wd_EN, u_E, mu_M, k_lorentz,
-                    EA, c, rho, mu, f_T, has_forcing):
+                    EA, c, rho, mu, f_T, has_forcing, slack):
     """Integrand of the tether rows at the quadrature points, weighted, in the basis layout.
 
     ``f = g(R_T) - g(r_A) - uniform + k r' x B - (w' x r + w x (w x r) + 2 w x r_dot) [+ f_T]``
@@ -215,7 +228,10 @@ def pointwise_loads(pos, vel, s, weights, r_A, p_A, uniform, w_EN, wd_EN, u_E, m
         norm = math.sqrt(1.0 + e2)
         strain = e2 / (1.0 + norm)
         rate = (du * vel[3, p] + dv * vel[4, p] + (1.0 + dw) * vel[5, p]) / norm
-        k = -weights[p] * EA * (strain + c * rate) / (norm * rho)
+        mag = EA * (strain + c * rate)
+        if slack and mag < 0.0:
+            mag = 0.0  # a tether cannot push (see tension())
+        k = -weights[p] * mag / (norm * rho)
         wp = weights[p]
         out[p], out[P + p], out[2 * P + p] = wp * f0, wp * f1, wp * f2
         out[3 * P + p], out[4 * P + p], out[5 * P + p] = k * du, k * dv, k * (1.0 + dw)
@@ -293,7 +309,7 @@ def manufactured_tether_forcing(a, Sv, Ss, Sss, s, w_EN, wd_EN, r_A, p_A, unifor
 @jit
 def manufactured_forcing(a, lib, lib_dd, Sv, Ss, Sss, Sv_end, Ss_end, s, y_glob, L, u_N, mu_M, k_lorentz,
                          EA, c, rho, mu, mA, mB, IA, IB, pA_body, pB_body,
-                         force_on_orbit, tether_torques, gravity_gradient):
+                         force_on_orbit, tether_torques, gravity_gradient, osculating_frame):
     """The MMS forcing (f_T, f_L / m_B) of eqs. (67)-(68), both in F_O components (m/s^2).
 
     Evaluated from the non-tether state in ``y_glob`` (orbit, attitudes) and
@@ -306,14 +322,14 @@ def manufactured_forcing(a, lib, lib_dd, Sv, Ss, Sss, Sv_end, Ss_end, s, y_glob,
     l, h, r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN = tether_frame(elements, lib, mu)
     end_q = (a[:, 0:1] * Ss_end).T.copy()
     end_qd = (a[:, 1:2] * Ss_end).T.copy()
-    T0, TL = end_tensions(end_q, end_qd, EA, c)
+    T0, TL = end_tensions(end_q, end_qd, EA, c, False)
     r_L = L + a[2, 0] * Sv_end[2, 1]
     r_L_dot = a[2, 1] * Sv_end[2, 1]
     r_L_ddot = a[2, 2] * Sv_end[2, 1]
-    r_A, a_D, wdA, wdB, C_EA, p_A, pA_dd, r_B, B_L = body_chain(
+    r_A, a_D, wdA, wdB, C_EA, p_A, pA_dd, r_B, B_L, w_ON, wd_ON, w_EN = body_chain(
         r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, y_glob[6:10], y_glob[10:13], y_glob[13:17],
         y_glob[17:20], r_L, r_L_dot, T0, TL, mu, mA, mB, IA, IB, pA_body, pB_body,
-        force_on_orbit, tether_torques, gravity_gradient,
+        force_on_orbit, tether_torques, gravity_gradient, osculating_frame,
     )
     beta, ad, bd = lib[1], lib[2], lib[3]
     B_L_required = np.array([
@@ -341,8 +357,8 @@ def equations(t, y, yp, use_yp, disc, prm, dip, f_T_O, f_L_O, has_forcing):
         Discretisation arrays ``(n_q, ends (6, n_q), tip (n_q,), tip_row,
         basis CSR (indptr, indices, data), basis^T CSR, s (P,), weights (P,))``.
     prm : tuple
-        ``(L, EA, c, rho, mu, mA, mB, IA, IB, pA, pB, force_on_orbit,
-        tether_torques, gravity_gradient)``.
+        ``(L, EA, c, rho, slack, mu, mA, mB, IA, IB, pA, pB, force_on_orbit,
+        tether_torques, gravity_gradient, osculating_frame)``.
     dip : tuple
         ``(mu_M, u_ECEF, rotation_rate, greenwich_angle, current)``.
     f_T_O, f_L_O : arrays
@@ -355,7 +371,7 @@ def equations(t, y, yp, use_yp, disc, prm, dip, f_T_O, f_L_O, has_forcing):
         Right-hand side of the tether rows, the tip row holding B_L3 (eq. 38).
     """
     n_q, ends, tip, tip_row, b_ptr, b_idx, b_val, bt_ptr, bt_idx, bt_val, s, weights = disc
-    L, EA, c, rho, mu, mA, mB, IA, IB, pA, pB, force_on_orbit, tether_torques, gravity_gradient = prm
+    L, EA, c, rho, slack, mu, mA, mB, IA, IB, pA, pB, force_on_orbit, tether_torques, gravity_gradient, osc = prm
     mu_M, u_ECEF, rot_rate, greenwich, current = dip
     q = y[24:24 + n_q]
     q_dot = y[24 + n_q:24 + 2 * n_q]
@@ -364,8 +380,8 @@ def equations(t, y, yp, use_yp, disc, prm, dip, f_T_O, f_L_O, has_forcing):
     r_L = L + tip @ q
     r_L_dot = tip @ q_dot
     g_dot, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, r_A, a_D, C_EA, p_A, B_L = global_rates(
-        y[0:24], end_q, end_qd, r_L, r_L_dot, f_L_O, EA, c, mu, mA, mB, IA, IB, pA, pB,
-        force_on_orbit, tether_torques, gravity_gradient,
+        y[0:24], end_q, end_qd, r_L, r_L_dot, f_L_O, EA, c, slack, mu, mA, mB, IA, IB, pA, pB,
+        force_on_orbit, tether_torques, gravity_gradient, osc,
     )
     if use_yp:
         add, bdd, wdA = yp[22], yp[23], yp[10:13]
@@ -390,7 +406,7 @@ def equations(t, y, yp, use_yp, disc, prm, dip, f_T_O, f_L_O, has_forcing):
     k_lorentz = current / rho if mu_M != 0.0 else 0.0
     f_T = C_EO @ f_T_O if has_forcing else f_T_O
     g = pointwise_loads(fq.reshape(6, P), fqd.reshape(6, P), s, weights, r_A, p_A, a_D + pA_dd, w_EN,
-                        wd_EN, C_EN @ u_N, mu_M, k_lorentz, EA, c, rho, mu, f_T, has_forcing)
+                        wd_EN, C_EN @ u_N, mu_M, k_lorentz, EA, c, rho, mu, f_T, has_forcing, slack)
     load = np.zeros(n_q)
     for i in range(n_q):
         acc = 0.0

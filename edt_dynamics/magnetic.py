@@ -83,7 +83,7 @@ def dipole_field(mu_M: float, u: np.ndarray, R: np.ndarray) -> np.ndarray:
     inv_r3 = 1.0 / (r2 * np.sqrt(r2))
     uR = u[0] * R[0] + u[1] * R[1] + u[2] * R[2]
     k = 3.0 * uR / r2
-    B = np.empty_like(R)
+    B = np.empty(R.shape)  # float even for integer positions
     B[0] = mu_M * inv_r3 * (u[0] - k * R[0])
     B[1] = mu_M * inv_r3 * (u[1] - k * R[1])
     B[2] = mu_M * inv_r3 * (u[2] - k * R[2])

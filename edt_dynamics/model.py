@@ -23,14 +23,12 @@ All tether vectors are in F_E components. Two forms are offered:
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import NamedTuple
 
 import numpy as np
 import scipy.sparse as sp
 
 from . import kernels as K
 from . import state as S
-from .frames import cross
 from .magnetic import Dipole
 from .parameters import SimulationConfig
 from .tether import fem
@@ -87,56 +85,6 @@ def make_frames(elements: np.ndarray, libration: np.ndarray, mu: float) -> Frame
     return Frames(*K.tether_frame(np.asarray(elements, dtype=float), libration, mu), libration=libration)
 
 
-@dataclass
-class BodyDynamics:
-    """Output of the end-body chain, eqs. (1), (3), (4), (16) (F_E components).
-
-    Attributes
-    ----------
-    r_A : (3,) array
-        Position of G_A (m).
-    a_D : (3,) array
-        Tether acceleration of A, T(0, t)/m_A (zero if switched off) (m/s^2).
-    omega_dot_A, omega_dot_B : (3,) arrays
-        Body angular accelerations, body components (rad/s^2).
-    C_EA : (3, 3) array
-        Body A to F_E.
-    p_A, p_A_ddot : (3,) arrays
-        Attachment vector of A and its inertial second derivative (m, m/s^2).
-    r_B : (3,) array
-        Position of G_B (m).
-    B_L : (3,) array
-        Eq. (16) (m/s^2), plus f_L/m_B in MMS runs.
-    """
-
-    r_A: np.ndarray
-    a_D: np.ndarray
-    omega_dot_A: np.ndarray
-    omega_dot_B: np.ndarray
-    C_EA: np.ndarray
-    p_A: np.ndarray
-    p_A_ddot: np.ndarray
-    r_B: np.ndarray
-    B_L: np.ndarray
-
-
-class _Chain(NamedTuple):
-    """What the tether rows need from the chain (F_E components)."""
-
-    C_EO: np.ndarray
-    C_EN: np.ndarray
-    w_ON: np.ndarray
-    wd_ON: np.ndarray
-    w_EO: np.ndarray
-    w_EN: np.ndarray
-    r_A: np.ndarray
-    a_D: np.ndarray
-    C_EA: np.ndarray
-    p_A: np.ndarray
-    B_L: np.ndarray
-    f_T: np.ndarray | None
-
-
 class EDTModel:
     """Equations of motion of the two-body tether system for one configuration.
 
@@ -169,6 +117,7 @@ class EDTModel:
             np.array(config.body_a.inertia), np.array(config.body_b.inertia),
             np.array(config.body_a.attachment), np.array(config.body_b.attachment),
             self.opts.tether_force_on_orbit, self.opts.tether_torques, self.opts.gravity_gradient_torque,
+            self.opts.orbital_frame == "osculating",
         )
         self.s_quad = self.tether.s
         self._ends = self.tether.end_slopes.reshape(6, -1)
@@ -182,7 +131,7 @@ class EDTModel:
             np.ascontiguousarray(d.s), np.ascontiguousarray(d.weights),
         )
         self._mass = (d._mass.indptr, d._mass.indices, d._mass.data)
-        self._prm = (self.L, self.EA, self.c, self.rho) + self._body_args
+        self._prm = (self.L, self.EA, self.c, self.rho, tp.slack) + self._body_args
         self._dip = (self.dipole.mu_M, self.dipole.u_ECEF, self.dipole.rotation_rate,
                      self.dipole.greenwich_angle, self._current)
         self.n_rhs = 0  # work counter: right-hand-side / residual evaluations
@@ -196,34 +145,6 @@ class EDTModel:
     def current(self, amperes: float) -> None:
         self._current = float(amperes)
         self._dip = self._dip[:4] + (self._current,)
-
-    # ------------------------------------------------------------------ pieces
-    def end_tensions(self, q: np.ndarray, q_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """T(0, t) and T(L, t) in F_E (N), eqs. (20)-(22) at the tether ends."""
-        return K.end_tensions((self._ends @ q).reshape(2, 3), (self._ends @ q_dot).reshape(2, 3),
-                              self.EA, self.c)
-
-    def body_chain(self, fr: Frames, y_glob: np.ndarray, r_L: float, r_L_dot: float,
-                   T0: np.ndarray, TL: np.ndarray) -> BodyDynamics:
-        """End-body accelerations and B_L, eqs. (1), (3), (4), (16).
-
-        Parameters
-        ----------
-        fr : Frames
-            Orbit and tether-frame kinematics.
-        y_glob : (24,) array
-            Global part of the state (attitudes are read from it).
-        r_L, r_L_dot : float
-            Distance P_A-P_B, L + w(L, t), and its rate (m, m/s).
-        T0, TL : (3,) arrays
-            End tensions in F_E (N).
-        """
-        out = K.body_chain(
-            fr.r, fr.C_EO, fr.C_EN, fr.omega_ON, fr.omega_dot_ON, fr.omega_EO, fr.omega_EN,
-            y_glob[S.QUAT_A], y_glob[S.OMEGA_A], y_glob[S.QUAT_B], y_glob[S.OMEGA_B],
-            r_L, r_L_dot, T0, TL, *self._body_args,
-        )
-        return BodyDynamics(*out)
 
     # ------------------------------------------------------------------ forms
     def _forcing(self, t: float, y: np.ndarray):

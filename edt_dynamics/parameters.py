@@ -15,8 +15,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
+
+from numpy import bool_ as np_bool
 
 
 class ParameterError(ValueError):
@@ -72,13 +75,13 @@ def describe_range(meta: dict) -> str:
 
 
 def _check_number(name: str, value: Any, meta: dict, want_int: bool) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
+    if isinstance(value, (bool, np_bool)) or not isinstance(value, numbers.Real):
         kind = "an integer" if want_int else "a number"
-        raise ParameterError(name, f" = {value!r} must be {kind}")
+        raise ParameterError(name, f" = {value!r} must be {kind}, {describe_range(meta)}")
     if want_int and not float(value).is_integer():
         raise ParameterError(name, f" = {value!r} must be an integer")
     if not math.isfinite(value):
-        raise ParameterError(name, f" = {value!r} must be finite")
+        raise ParameterError(name, f" = {value!r} must be finite, {describe_range(meta)}")
     bad = (
         (meta["gt"] is not None and not value > meta["gt"])
         or (meta["ge"] is not None and not value >= meta["ge"])
@@ -113,8 +116,9 @@ class Validated:
                     _check_number(f"{f.name}[{k}]", item, meta, want_int=False)
                 object.__setattr__(self, f.name, tuple(float(v) for v in value))
             elif isinstance(f.default, bool):
-                if not isinstance(value, bool):
+                if not isinstance(value, (bool, np_bool)):
                     raise ParameterError(f.name, f" = {value!r} must be true or false")
+                object.__setattr__(self, f.name, bool(value))
             elif isinstance(f.default, int):
                 object.__setattr__(self, f.name, int(_check_number(f.name, value, meta, True)))
             elif isinstance(f.default, float):
@@ -137,6 +141,10 @@ class TetherParameters(Validated):
     )
     damping: float = param(
         0.06, ge=0.0, units="s", doc="Kelvin-Voigt structural damping constant c, eq. (20)"
+    )
+    slack: bool = param(
+        True, doc="The tether cannot push: compressive tension is clipped to zero "
+        "(false = the paper's eq. (20) as written, which allows compression)",
     )
 
     @property
@@ -289,6 +297,11 @@ class ModelParameters(Validated):
     gravity_gradient_torque: bool = param(
         True, doc="First-order gravity-gradient torques on A and B, eqs. (3)-(4)"
     )
+    orbital_frame: str = param(
+        "paper", choices=("paper", "osculating"),
+        doc="paper: Keplerian rates of F_O, eqs. (5)-(6); osculating: add the disturbance terms "
+        "of NOTES.md item 6 (except the derivative of the o3 rate)",
+    )
 
 
 @dataclass(frozen=True)
@@ -324,6 +337,10 @@ class SimulationConfig:
             if name not in self.SECTIONS:
                 raise ParameterError(name, f" is not a section: must be one of {self.SECTIONS}")
             current = getattr(self, name)
+            allowed = {f.name for f in dataclasses.fields(current)}
+            for key in changes:
+                if key not in allowed:
+                    raise ParameterError(f"{name}.{key}", f" is not a parameter of '{name}': allowed are {sorted(allowed)}")
             try:
                 updates[name] = dataclasses.replace(current, **changes)
             except ParameterError as err:

@@ -50,9 +50,14 @@ class ErrorGrid:
 def mms_config(base: SimulationConfig | None = None, num_elements: int = 8, quadrature: str = "gauss",
                points: int = 0, rtol: float = 1e-12, atol: float = 1e-12,
                integrator: str = "ida") -> SimulationConfig:
-    """The MMS configuration: Table 1, e = 0.01 (NOTES.md), given discretisation and tolerances."""
+    """The MMS configuration: Table 1, e = 0.01 (NOTES.md), given discretisation and tolerances.
+
+    The tension law is the paper's eq. (20) as written (no slack clipping), so
+    that the manufactured forcing and the discrete model are the same law.
+    """
     base = base or SimulationConfig().replace(orbit={"eccentricity": 0.01})
     return base.replace(
+        tether={"slack": False},
         discretization={"num_elements": num_elements, "quadrature": quadrature, "quadrature_points": points},
         integrator={"rtol": rtol, "atol": atol, "method": integrator},
     )

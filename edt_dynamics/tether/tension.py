@@ -17,8 +17,14 @@ from .._jit import jit
 
 
 @jit
-def tension(EA: float, c: float, du, dv, dw, dud, dvd, dwd):
+def tension(EA: float, c: float, du, dv, dw, dud, dvd, dwd, slack: bool):
     """Tension vector T in F_E components, eq. (20).
+
+    With ``slack`` the tether cannot push: a compressive Kelvin-Voigt force
+    ``EA (eps + c eps')`` < 0 is replaced by zero. The paper's law (20) has
+    no such limit; compression makes the string equation ill-posed
+    (transverse waves grow without bound), which a real tether avoids by
+    going slack.
 
     Parameters
     ----------
@@ -30,6 +36,8 @@ def tension(EA: float, c: float, du, dv, dw, dud, dvd, dwd):
         Slopes du/ds, dv/ds, dw/ds of the displacements (-).
     dud, dvd, dwd : array_like
         Their time derivatives as seen in F_E (1/s).
+    slack : bool
+        Clip compression to zero (see above).
 
     Returns
     -------
@@ -41,6 +49,8 @@ def tension(EA: float, c: float, du, dv, dw, dud, dvd, dwd):
     strain = e2 / (1.0 + norm)
     strain_rate = (du * dud + dv * dvd + (1.0 + dw) * dwd) / norm
     k = EA * (strain + c * strain_rate) / norm
+    if slack:
+        k = np.maximum(k, 0.0)
     return k * du, k * dv, k * (1.0 + dw), strain
 
 

@@ -1,0 +1,63 @@
+# Developer and CI entry points. `make test` is what .ci/run calls.
+#
+#   make setup      .venv with the project (editable, [test] extra) and the ROS wheels
+#   make run        the default scenario -> results/default
+#   make test       fast test suite (CI=true unless set: a missing rclpy is an error)
+#   make test-slow  the slow verification studies (-m slow)
+#   make lint       ruff
+#   make bench      benchmarks/bench.py
+#   make clean      remove caches, build outputs and results (keeps .venv)
+#   make distclean  clean, and remove .venv
+#
+# Every install is constrained by constraints.txt (pip freeze of a good install in
+# a fresh venv). To refresh it: see the comment at the top of constraints.txt.
+
+SHELL := /bin/bash
+.SHELLFLAGS := -euo pipefail -c
+.DEFAULT_GOAL := test
+.DELETE_ON_ERROR:
+
+PYTHON ?= $(shell command -v python3.11 2>/dev/null || command -v python3)
+VENV   := .venv
+PY     := $(VENV)/bin/python
+PIP    := $(PY) -m pip --disable-pip-version-check
+STAMP  := $(VENV)/.setup-stamp
+CONSTRAINTS := constraints.txt
+SETUP_INPUTS := pyproject.toml $(CONSTRAINTS) requirements-ros.txt
+
+.PHONY: setup run test test-slow lint bench clean distclean
+
+setup: $(STAMP)
+
+# The stamp is newer than every input once an install has succeeded, so a second
+# `make setup` does nothing. Editing pyproject.toml, constraints.txt or
+# requirements-ros.txt reinstalls (pip then only changes what differs).
+$(STAMP): $(SETUP_INPUTS)
+	@test -x $(PY) || { echo "creating $(VENV) with $(PYTHON)"; $(PYTHON) -m venv $(VENV); }
+	$(PIP) install -q -c $(CONSTRAINTS) --upgrade pip
+	$(PIP) install -q -c $(CONSTRAINTS) -e '.[test]' -r requirements-ros.txt
+	$(PIP) check
+	touch $@
+
+run: setup
+	$(VENV)/bin/edt-run --config config/default.yaml --out results/default
+
+test: setup
+	CI=$${CI:-true} $(VENV)/bin/pytest -q
+
+test-slow: setup
+	CI=$${CI:-true} $(VENV)/bin/pytest -q -m slow
+
+lint: setup
+	$(VENV)/bin/ruff check $(wildcard edt_dynamics tests benchmarks)
+
+bench: setup
+	$(PY) benchmarks/bench.py
+
+# Keeps .venv (slow to rebuild); `make distclean` removes it too.
+clean:
+	rm -rf results .pytest_cache .ruff_cache build *.egg-info
+	find . \( -path ./.git -o -path ./$(VENV) \) -prune -o -name __pycache__ -type d -prune -exec rm -rf {} +
+
+distclean: clean
+	rm -rf $(VENV)

@@ -1,0 +1,1 @@
+"""Command-line tools: ``edt-run`` (a scenario) and ``edt-mms`` (verification studies)."""

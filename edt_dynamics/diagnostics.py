@@ -1,0 +1,137 @@
+"""Derived quantities of a state: positions, tension along the tether, total energy, run summary.
+
+Nothing here feeds back into the dynamics; these are for outputs, logs and
+verification (the energy of a conservative run, eqs. (1)-(4), (17), (20)).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import state as S
+from .frames import cross, quat_to_dcm
+from .model import make_frames
+from .orbit import position_velocity_N
+from .tether.tension import tension
+
+
+@dataclass
+class Snapshot:
+    """Kinematics of the whole system at one instant.
+
+    Attributes
+    ----------
+    C_EN : (3, 3) array
+        F_N to F_E.
+    r_A_N, v_A_N : (3,) arrays
+        Inertial position and velocity of G_A (m, m/s), F_N components.
+    r_B_N, v_B_N : (3,) arrays
+        Same for G_B.
+    s : (n,) array
+        Arc-length points along the tether (m).
+    R_T_N, V_T_N : (3, n) arrays
+        Inertial positions and velocities of those tether points (F_N).
+    r_E : (3, n) array
+        Tether points relative to P_A in F_E (m), eq. (24).
+    displacement : (3, n) array
+        u, v, w at the points (m).
+    tension : (n,) array
+        Tension magnitude (signed: negative in compression) (N).
+    strain : (n,) array
+        Strain eps, eq. (21).
+    """
+
+    C_EN: np.ndarray
+    r_A_N: np.ndarray
+    v_A_N: np.ndarray
+    r_B_N: np.ndarray
+    v_B_N: np.ndarray
+    s: np.ndarray
+    R_T_N: np.ndarray
+    V_T_N: np.ndarray
+    r_E: np.ndarray
+    displacement: np.ndarray
+    tension: np.ndarray
+    strain: np.ndarray
+
+
+def snapshot(model, y: np.ndarray, s: np.ndarray | None = None) -> Snapshot:
+    """Positions, velocities, tension and strain for state ``y`` at points ``s`` (default: nodes)."""
+    cfg = model.config
+    tether, lay = model.tether, model.layout
+    if s is None:
+        s = np.linspace(0.0, model.L, cfg.discretization.num_elements + 1)
+    fr = make_frames(y[S.ORBIT], y[S.LIBRATION_STATE], model.mu)
+    C_NE = fr.C_EN.T
+    r_A_N, v_A_N = position_velocity_N(y[S.ORBIT], model.mu)
+    C_NA, C_NB = quat_to_dcm(y[S.QUAT_A]), quat_to_dcm(y[S.QUAT_B])
+    pA, pB = np.array(cfg.body_a.attachment), np.array(cfg.body_b.attachment)
+    wA, wB = y[S.OMEGA_A], y[S.OMEGA_B]
+    P_A_N = r_A_N + C_NA @ pA
+    V_PA_N = v_A_N + C_NA @ cross(wA, pA)
+
+    pos = tether.evaluate(s, y[lay.q])
+    vel = tether.evaluate(s, y[lay.q_dot])
+    r_E = pos[0:3].copy()
+    r_E[2] += s
+    rdot_E = vel[0:3] + np.cross(fr.omega_EN, r_E, axis=0)  # inertial derivative, in F_E
+    T1, T2, T3, strain = tension(model.EA, model.c, pos[3], pos[4], pos[5], vel[3], vel[4], vel[5],
+                                 cfg.tether.slack)
+    tau = np.stack([pos[3], pos[4], 1.0 + pos[5]])
+    T_signed = np.sign(np.sum(np.stack([T1, T2, T3]) * tau, axis=0)) * np.sqrt(T1**2 + T2**2 + T3**2)
+
+    r_L = model.L + float(tether.tip @ y[lay.q])
+    r_L_dot = float(tether.tip @ y[lay.q_dot])
+    PB_E = np.array([0.0, 0.0, r_L])
+    VB_rel_E = np.array([0.0, 0.0, r_L_dot]) + cross(fr.omega_EN, PB_E)
+    r_B_N = P_A_N + C_NE @ PB_E - C_NB @ pB
+    v_B_N = V_PA_N + C_NE @ VB_rel_E - C_NB @ cross(wB, pB)
+    return Snapshot(
+        C_EN=fr.C_EN, r_A_N=r_A_N, v_A_N=v_A_N, r_B_N=r_B_N, v_B_N=v_B_N, s=s,
+        R_T_N=P_A_N[:, None] + C_NE @ r_E, V_T_N=V_PA_N[:, None] + C_NE @ rdot_E,
+        r_E=r_E, displacement=pos[0:3], tension=T_signed, strain=strain,
+    )
+
+
+def total_energy(model, y: np.ndarray) -> dict:
+    """Total mechanical energy and its parts (J).
+
+    Kinetic (translation of A and B, rotation of A and B, tether), elastic
+    ``EA/2 int eps^2 ds`` and gravitational: point masses plus MacCullagh's
+    term ``-(mu / 2 r^3)(tr I - 3 r.I.r / r^2)`` for each body, whose torque
+    is the first-order gravity-gradient torque of eqs. (3)-(4). The tether
+    integrals use the model's quadrature points (exact for the FEM fields
+    with Gauss-5).
+    """
+    cfg = model.config
+    mu = model.mu
+    snap = snapshot(model, y, model.tether.s)
+    W = model.tether.weights
+    mA, mB = cfg.body_a.mass, cfg.body_b.mass
+    IA, IB = np.array(cfg.body_a.inertia), np.array(cfg.body_b.inertia)
+    wA, wB = y[S.OMEGA_A], y[S.OMEGA_B]
+
+    def maccullagh(I, C_NX, r_N):
+        r = float(np.linalg.norm(r_N))
+        r_body = C_NX.T @ r_N / r
+        return -mu / (2.0 * r**3) * (I.sum() - 3.0 * float(r_body @ (I * r_body)))
+
+    rT = np.linalg.norm(snap.R_T_N, axis=0)
+    parts = {
+        "kinetic_A": 0.5 * mA * float(snap.v_A_N @ snap.v_A_N),
+        "kinetic_B": 0.5 * mB * float(snap.v_B_N @ snap.v_B_N),
+        "rotation_A": 0.5 * float(wA @ (IA * wA)),
+        "rotation_B": 0.5 * float(wB @ (IB * wB)),
+        "kinetic_tether": 0.5 * model.rho * float(np.sum(W * np.sum(snap.V_T_N**2, axis=0))),
+        "elastic": 0.5 * model.EA * float(np.sum(W * snap.strain**2)),
+        "gravity_A": -mu * mA / float(np.linalg.norm(snap.r_A_N))
+        + maccullagh(IA, quat_to_dcm(y[S.QUAT_A]), snap.r_A_N),
+        "gravity_B": -mu * mB / float(np.linalg.norm(snap.r_B_N))
+        + maccullagh(IB, quat_to_dcm(y[S.QUAT_B]), snap.r_B_N),
+        "gravity_tether": -mu * model.rho * float(np.sum(W / rT)),
+    }
+    parts["total"] = math.fsum(parts.values())
+    return parts

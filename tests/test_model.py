@@ -1,0 +1,141 @@
+"""Structure and conservation checks of the full model (paper Sec. II)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from edt_dynamics import state as S
+from edt_dynamics.frames import quat_to_dcm
+from edt_dynamics.model import EDTModel
+from edt_dynamics.orbit import orbital_period
+from edt_dynamics.parameters import SimulationConfig
+from edt_dynamics.simulation import Simulation
+
+
+def generic_state(model, seed=1):
+    """A state away from every symmetry (all couplings active)."""
+    from edt_dynamics.initial import initial_state
+
+    rng = np.random.default_rng(seed)
+    y = initial_state(model)
+    y[model.layout.q] += 0.5 * rng.standard_normal(model.tether.n_q) * np.where(
+        ["node" in k and ".d" in k for k in model.tether.labels], 1e-4, 1.0)
+    y[model.layout.q_dot] += 1e-2 * rng.standard_normal(model.tether.n_q)
+    y[S.LIBRATION_STATE] = [0.02, -0.03, 1e-4, -2e-4]
+    y[S.OMEGA_A] += [1e-3, -2e-3, 5e-4]
+    y[S.OMEGA_B] += [-1e-3, 1e-3, 2e-3]
+    return y
+
+
+@pytest.fixture(scope="module")
+def model():
+    return EDTModel(SimulationConfig().replace(discretization={"num_elements": 4}))
+
+
+def test_residual_vanishes_on_the_explicit_derivative(model):
+    y = generic_state(model)
+    yp = model.rhs(0.0, y)
+    res = np.zeros_like(y)
+    model.residual(0.0, y, yp, res)
+    scale = np.abs(model.tether.mass_times(yp[model.layout.q_dot])).max()
+    assert np.abs(res).max() < 1e-12 * scale
+
+
+def test_jacobian_sparsity_covers_every_numerical_dependence(model):
+    """Each column perturbation of y and y' changes only rows inside the declared pattern."""
+    y = generic_state(model, seed=2)
+    yp = model.rhs(0.3, y)
+    N = y.size
+    pattern = model.jacobian_sparsity().toarray() != 0
+    r0 = np.zeros(N)
+    model.residual(0.3, y, yp, r0)
+    missing = []
+    for j in range(N):
+        for which in (0, 1):
+            y2, yp2 = y.copy(), yp.copy()
+            (y2 if which == 0 else yp2)[j] += 1e-6 * max(1.0, abs((y, yp)[which][j]))
+            r1 = np.zeros(N)
+            model.residual(0.3, y2, yp2, r1)
+            changed = np.abs(r1 - r0) > 1e-12 * (1.0 + np.abs(r0))
+            missing += [(i, j) for i in np.nonzero(changed & ~pattern[:, j])[0]]
+    assert missing == []
+    assert pattern.sum() < 0.5 * N * N  # and it is genuinely sparse
+
+
+def test_kepler_orbit_without_tether_force():
+    """Tether force off: a, e, I, Omega, omega constant and nu follows Kepler's equation."""
+    cfg = SimulationConfig().replace(
+        discretization={"num_elements": 2}, model={"tether_force_on_orbit": False},
+        orbit={"eccentricity": 0.02, "arg_periapsis_deg": 30.0, "raan_deg": 40.0},
+        integrator={"rtol": 1e-11, "atol": 1e-11},
+    )
+    sim = Simulation(cfg)
+    y0 = sim.y.copy()
+    T = orbital_period(cfg.orbit.semi_major_axis, cfg.environment.mu)
+    y1 = sim.advance(0.25 * T)
+    np.testing.assert_allclose(y1[[0, 1, 2, 3, 4]], y0[[0, 1, 2, 3, 4]], rtol=1e-13, atol=1e-12)
+    e = cfg.orbit.eccentricity
+    # mean anomaly from nu (Vallado, Fundamentals of Astrodynamics, eqs. 2-9 and 2-4)
+    E = 2 * math.atan(math.sqrt((1 - e) / (1 + e)) * math.tan(y1[5] / 2))
+    M = E - e * math.sin(E)
+    E0 = 2 * math.atan(math.sqrt((1 - e) / (1 + e)) * math.tan(y0[5] / 2))
+    n = 2 * math.pi / T
+    assert abs((M - (E0 - e * math.sin(E0))) - n * 0.25 * T) < 1e-8
+
+
+def test_torque_free_bodies_conserve_momentum_energy_and_unit_quaternions():
+    cfg = SimulationConfig().replace(
+        discretization={"num_elements": 2},
+        model={"tether_torques": False, "gravity_gradient_torque": False},
+        integrator={"rtol": 1e-11, "atol": 1e-11},
+    )
+
+    def y0(model):
+        from edt_dynamics.initial import initial_state
+
+        y = initial_state(model)
+        y[S.OMEGA_A] = [0.02, 0.05, -0.03]  # a tumbling body: all three axes excited
+        y[S.OMEGA_B] = [-0.1, 0.04, 0.2]
+        return y
+
+    sim = Simulation(cfg, y0=y0)
+    IA, IB = np.array(cfg.body_a.inertia), np.array(cfg.body_b.inertia)
+
+    def invariants(y):
+        out = []
+        for quat, w, inertia in ((S.QUAT_A, S.OMEGA_A, IA), (S.QUAT_B, S.OMEGA_B, IB)):
+            H_N = quat_to_dcm(y[quat]) @ (inertia * y[w])
+            out.append((H_N, 0.5 * y[w] @ (inertia * y[w]), np.linalg.norm(y[quat])))
+        return out
+
+    ref = invariants(sim.y)
+    traj = sim.run(300.0, 30.0)
+    for y in traj.y:
+        for (H, K, qn), (H0, K0, _) in zip(invariants(y), ref, strict=True):
+            np.testing.assert_allclose(H, H0, rtol=1e-8, atol=1e-10 * np.linalg.norm(H0))
+            assert abs(K - K0) < 1e-8 * K0
+            assert abs(qn - 1.0) < 1e-10
+
+
+def test_quaternion_norms_stay_one_in_the_full_model():
+    """|q| - 1 stays at the integrator's error level (the norm gain keeps it from drifting)."""
+    cfg = SimulationConfig().replace(discretization={"num_elements": 4})
+    sim = Simulation(cfg)
+    traj = sim.run(1200.0, 60.0)
+    for sl in (S.QUAT_A, S.QUAT_B):
+        err = np.abs(np.linalg.norm(traj.y[:, sl], axis=1) - 1.0)
+        assert err.max() < 50 * cfg.integrator.rtol
+        assert err[len(err) // 2:].max() < 50 * cfg.integrator.rtol  # no secular growth
+
+
+def test_current_change_restarts_and_is_applied():
+    sim = Simulation(SimulationConfig().replace(discretization={"num_elements": 2}))
+    sim.advance(10.0)
+    restarts = sim.integrator.work.nrestarts
+    sim.set_current(0.0)
+    assert sim.model.current == 0.0 and sim.integrator.work.nrestarts == restarts + 1
+    sim.set_current(0.0)  # unchanged: no restart
+    assert sim.integrator.work.nrestarts == restarts + 1
+    with pytest.raises(ValueError, match="current"):
+        sim.set_current(float("nan"))
