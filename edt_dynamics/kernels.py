@@ -16,6 +16,7 @@ import numpy as np
 from ._jit import jit
 from .frames import C_EO_from_libration, cross, omega_EO_in_E, quat_rate, quat_to_dcm, skew
 from .orbit import gauss_equations, kepler_frame
+from .tether.discretisation import csr_matvec, csr_matvec2
 from .tether.tension import tension
 
 
@@ -373,8 +374,8 @@ def equations(t, y, yp, use_yp, disc, prm, dip, f_T_O, f_L_O, has_forcing):
     n_q, ends, tip, tip_row, b_ptr, b_idx, b_val, bt_ptr, bt_idx, bt_val, s, weights = disc
     L, EA, c, rho, slack, mu, mA, mB, IA, IB, pA, pB, force_on_orbit, tether_torques, gravity_gradient, osc = prm
     mu_M, u_ECEF, rot_rate, greenwich, current = dip
-    q = y[24:24 + n_q]
-    q_dot = y[24 + n_q:24 + 2 * n_q]
+    q = np.ascontiguousarray(y[24:24 + n_q])
+    q_dot = np.ascontiguousarray(y[24 + n_q:24 + 2 * n_q])
     end_q = (ends @ q).reshape(2, 3)
     end_qd = (ends @ q_dot).reshape(2, 3)
     r_L = L + tip @ q
@@ -392,13 +393,7 @@ def equations(t, y, yp, use_yp, disc, prm, dip, f_T_O, f_L_O, has_forcing):
     pA_dd = C_EA @ (cross(wdA, pA) + cross(wA, cross(wA, pA)))
 
     # fields at the quadrature points: u, v, w, u', v', w' of q and of q_dot
-    n_rows = b_ptr.size - 1
-    fq = np.zeros(n_rows)
-    fqd = np.zeros(n_rows)
-    for i in range(n_rows):
-        for k in range(b_ptr[i], b_ptr[i + 1]):
-            fq[i] += b_val[k] * q[b_idx[k]]
-            fqd[i] += b_val[k] * q_dot[b_idx[k]]
+    fq, fqd = csr_matvec2(b_ptr, b_idx, b_val, q, q_dot)
     P = s.size
     theta = greenwich + rot_rate * t
     cth, sth = math.cos(theta), math.sin(theta)
@@ -407,12 +402,7 @@ def equations(t, y, yp, use_yp, disc, prm, dip, f_T_O, f_L_O, has_forcing):
     f_T = C_EO @ f_T_O if has_forcing else f_T_O
     g = pointwise_loads(fq.reshape(6, P), fqd.reshape(6, P), s, weights, r_A, p_A, a_D + pA_dd, w_EN,
                         wd_EN, C_EN @ u_N, mu_M, k_lorentz, EA, c, rho, mu, f_T, has_forcing, slack)
-    load = np.zeros(n_q)
-    for i in range(n_q):
-        acc = 0.0
-        for k in range(bt_ptr[i], bt_ptr[i + 1]):
-            acc += bt_val[k] * g[bt_idx[k]]
-        load[i] = acc
+    load = csr_matvec(bt_ptr, bt_idx, bt_val, g)  # weak form: basis^T (weighted integrand)
     load[tip_row] = B_L[2]
     return g_dot, load
 
@@ -423,11 +413,9 @@ def residual(t, y, yp, res, disc, mass, prm, dip, f_T_O, f_L_O, has_forcing):
     g_dot, load = equations(t, y, yp, True, disc, prm, dip, f_T_O, f_L_O, has_forcing)
     n_q = disc[0]
     m_ptr, m_idx, m_val = mass
+    m_qdd = csr_matvec(m_ptr, m_idx, m_val, np.ascontiguousarray(yp[24 + n_q:24 + 2 * n_q]))
     for i in range(24):
         res[i] = yp[i] - g_dot[i]
     for i in range(n_q):
         res[24 + i] = yp[24 + i] - y[24 + n_q + i]
-        acc = 0.0
-        for k in range(m_ptr[i], m_ptr[i + 1]):
-            acc += m_val[k] * yp[24 + n_q + m_idx[k]]
-        res[24 + n_q + i] = acc - load[i]
+        res[24 + n_q + i] = m_qdd[i] - load[i]

@@ -1,0 +1,156 @@
+"""Benchmarks of the EDT core, measured side by side with a straightforward reference configuration.
+
+    python benchmarks/bench.py            # everything (several minutes)
+    python benchmarks/bench.py --quick    # smaller sizes, shorter runs
+
+Reference configuration = the paper's setup as one would first write it with
+this code: Simpson's rule with 101 points per element, scipy's BDF on the
+explicit form with a dense finite-difference Jacobian. Fast configuration =
+the defaults: Gauss-Legendre 5 points, SUNDIALS IDA on the residual form with
+the coloured sparse Jacobian. Both use the same compiled model, so every
+ratio is the effect of quadrature, solver and structure alone. Numba
+compilation is done (and cached) before anything is timed.
+
+Output: a table ``what | size | time | ratio`` and ``benchmarks/results.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+
+from edt_dynamics.mms.manufactured import ManufacturedForcing, fem_solution
+from edt_dynamics.mms.study import fem_study, mms_config
+from edt_dynamics.model import EDTModel
+from edt_dynamics.parameters import SimulationConfig
+from edt_dynamics.simulation import Simulation
+
+FAST = dict(quadrature="gauss", integrator="ida")
+REFERENCE = dict(quadrature="simpson", integrator="scipy-bdf")
+ROWS: list[dict] = []
+
+
+def row(what: str, size: str, seconds: float | None, ratio: float | None = None, note: str = "") -> None:
+    ROWS.append(dict(what=what, size=size, time_s=seconds, ratio=ratio, note=note))
+    r = "" if ratio is None else f"{ratio:8.2f}x"
+    t = "—" if seconds is None else f"{seconds:11.4g} s"
+    print(f"| {what:<50} | {size:<16} | {t:>13} | {r:>9} | {note}", flush=True)
+
+
+def residual_cost(ne: int, quadrature: str, forcing: bool, repeat: int) -> float:
+    """Mean wall time of one residual evaluation (s)."""
+    cfg = mms_config(num_elements=ne, quadrature=quadrature)
+    sol = fem_solution(cfg)
+    model = EDTModel(cfg, ManufacturedForcing(sol) if forcing else None)
+    y = sol.initial_state(model)
+    yp = model.rhs(0.0, y)
+    res = np.zeros_like(y)
+    model.residual(0.1, y, yp, res)
+    best = math.inf
+    for _ in range(3):  # best of three batches: robust to a busy machine
+        start = time.perf_counter()
+        for k in range(repeat):
+            model.residual(0.1 + 1e-3 * k, y, yp, res)
+        best = min(best, (time.perf_counter() - start) / repeat)
+    return best
+
+
+def orbit_run(ne: int, duration: float, integrator: str, quadrature: str) -> tuple[float, dict]:
+    cfg = SimulationConfig().replace(
+        discretization={"num_elements": ne, "quadrature": quadrature}, integrator={"method": integrator}
+    )
+    start = time.perf_counter()
+    sim = Simulation(cfg)
+    traj = sim.run(duration, 60.0)
+    return time.perf_counter() - start, traj.work
+
+
+def warm_up() -> None:
+    """Compile (or load from cache) every kernel signature used below."""
+    for integ, quad in (("ida", "gauss"), ("scipy-bdf", "simpson")):
+        fem_study([2], quadrature=quad, integrator=integ, rtol=1e-6, atol=1e-6)
+        orbit_run(2, 10.0, integ, quad)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--quick", action="store_true", help="smaller sizes and shorter runs")
+    ap.add_argument("--out", default=str(Path(__file__).with_name("results.json")))
+    args = ap.parse_args()
+    quick = args.quick
+
+    print(f"machine: {platform.processor() or platform.machine()}, python {platform.python_version()}")
+    warm_up()
+    print(f"| {'what':<50} | {'size':<16} | {'time':>13} | {'ratio':>9} | note")
+    print("|---|---|---|---|---|")
+
+    # 1. right-hand-side (residual) cost vs N_e, both quadratures
+    sizes = [2, 8, 32, 128] if quick else [2, 4, 8, 16, 32, 64, 128]
+    for forcing in (False, True):
+        label = "MMS" if forcing else "physical"
+        for ne in sizes:
+            g = residual_cost(ne, "gauss", forcing, 300)
+            s = residual_cost(ne, "simpson", forcing, 100)
+            row(f"residual, {label}, gauss-5", f"N_e={ne}", g)
+            row(f"residual, {label}, simpson-101", f"N_e={ne}", s, s / g, "simpson / gauss")
+
+    # 2. the FEM MMS study at rtol = atol = 1e-12, both configurations
+    elements = [2, 4, 8] if quick else [2, 4, 8, 16, 32]
+    size = f"N_e={elements[0]}..{elements[-1]}"
+    ref = fem_study(elements, **REFERENCE)
+    fast = fem_study(elements, **FAST)
+    row("FEM MMS study (reference: simpson-101, scipy BDF)", size, ref["settings"]["wall_s"])
+    row("FEM MMS study (fast: gauss-5, IDA sparse)", size, fast["settings"]["wall_s"],
+        ref["settings"]["wall_s"] / fast["settings"]["wall_s"], "reference / fast")
+    for k, ne in enumerate(elements):
+        wr, wf = ref["work"][k], fast["work"][k]
+        row("  MMS level, reference", f"N_e={ne}", wr["wall_s"], None,
+            f"{wr['nsteps']} steps, {wr['nfev']} f-evals, {wr['njev']} jac")
+        row("  MMS level, fast", f"N_e={ne}", wf["wall_s"], wr["wall_s"] / wf["wall_s"],
+            f"{wf['nsteps']} steps, {wf['nfev']} f-evals, {wf['njev']} jac")
+    for c in "uvw":
+        e_r, e_f = ref[c]["error"][-1], fast[c]["error"][-1]
+        row(f"  MMS {c} error at finest level (ref / fast)", f"N_e={elements[-1]}", None, e_r / e_f,
+            f"fast {e_f:.4e} m, ref {e_r:.4e} m, order fast {fast[c]['order'][-1]:.3f} ref {ref[c]['order'][-1]:.3f}")
+
+    # 3. one orbit of the default scenario (i = 1 A, rtol 1e-8), fast configuration
+    period = 5553.6
+    duration = 600.0 if quick else period
+    for ne in (10, 32):
+        wall, work = orbit_run(ne, duration, "ida", "gauss")
+        row("default scenario, fast", f"N_e={ne}, {duration:.0f} s", wall, None,
+            f"real-time factor {duration / wall:.0f}x, {work['nsteps']} steps")
+    # reference on the same problem (shorter window: it is slow)
+    ref_dur = 300.0 if quick else 1200.0
+    for ne in (10, 32):
+        wr, work_r = orbit_run(ne, ref_dur, "scipy-bdf", "simpson")
+        wf, work_f = orbit_run(ne, ref_dur, "ida", "gauss")
+        row("default scenario, reference", f"N_e={ne}, {ref_dur:.0f} s", wr, None,
+            f"real-time factor {ref_dur / wr:.1f}x, {work_r['nsteps']} steps")
+        row("default scenario, fast", f"N_e={ne}, {ref_dur:.0f} s", wf, wr / wf,
+            f"real-time factor {ref_dur / wf:.0f}x, {work_f['nsteps']} steps")
+
+    # 4. cost per simulated second vs N_e (fast), growth exponent 16 -> 128
+    span = 300.0 if quick else 1200.0
+    costs = {}
+    for ne in (16, 32, 64, 128):
+        wall, work = orbit_run(ne, span, "ida", "gauss")
+        costs[ne] = wall / span
+        row("cost per simulated second, fast", f"N_e={ne}", costs[ne], None, f"{work['nsteps']} steps")
+    slope = math.log(costs[128] / costs[16]) / math.log(8.0)
+    row("growth exponent of cost, 16 -> 128 elements", "p in N_e^p", None, None, f"p = {slope:.2f}")
+
+    Path(args.out).write_text(json.dumps({"rows": ROWS, "quick": quick, "python": platform.python_version()},
+                                         indent=2))
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
