@@ -26,6 +26,10 @@ class Snapshot:
     ----------
     C_EN : (3, 3) array
         F_N to F_E.
+    C_NA, C_NB : (3, 3) arrays
+        Body A and body B axes to F_N.
+    P_A_N : (3,) array
+        Tether attachment point P_A in F_N (m).
     r_A_N, v_A_N : (3,) arrays
         Inertial position and velocity of G_A (m, m/s), F_N components.
     r_B_N, v_B_N : (3,) arrays
@@ -45,6 +49,9 @@ class Snapshot:
     """
 
     C_EN: np.ndarray
+    C_NA: np.ndarray
+    C_NB: np.ndarray
+    P_A_N: np.ndarray
     r_A_N: np.ndarray
     v_A_N: np.ndarray
     r_B_N: np.ndarray
@@ -90,7 +97,7 @@ def snapshot(model, y: np.ndarray, s: np.ndarray | None = None) -> Snapshot:
     r_B_N = P_A_N + C_NE @ PB_E - C_NB @ pB
     v_B_N = V_PA_N + C_NE @ VB_rel_E - C_NB @ cross(wB, pB)
     return Snapshot(
-        C_EN=fr.C_EN, r_A_N=r_A_N, v_A_N=v_A_N, r_B_N=r_B_N, v_B_N=v_B_N, s=s,
+        C_EN=fr.C_EN, C_NA=C_NA, C_NB=C_NB, P_A_N=P_A_N, r_A_N=r_A_N, v_A_N=v_A_N, r_B_N=r_B_N, v_B_N=v_B_N, s=s,
         R_T_N=P_A_N[:, None] + C_NE @ r_E, V_T_N=V_PA_N[:, None] + C_NE @ rdot_E,
         r_E=r_E, displacement=pos[0:3], tension=T_signed, strain=strain,
     )

@@ -129,6 +129,7 @@ class TetherDiscretisation:
     _basis_T: _CSR = field(default=None, repr=False)
     _basis: _CSR = field(default=None, repr=False)
     _mass: _CSR = field(default=None, repr=False)
+    _eval_cache: dict = field(default_factory=dict, repr=False)
 
     def __post_init__(self) -> None:
         self._lu = spla.splu(sp.csc_matrix(self.mass))
@@ -180,5 +181,11 @@ class TetherDiscretisation:
     def evaluate(self, s_points: np.ndarray, q: np.ndarray) -> np.ndarray:
         """u, v, w, u', v', w' at arbitrary points: ``(6, len(s))`` or ``(6, len(s), k)``."""
         s_points = np.asarray(s_points, dtype=float)
-        out = self.evaluator(s_points) @ q
+        key = s_points.tobytes()
+        matrix = self._eval_cache.get(key)
+        if matrix is None:  # output grids repeat (every publish, every error time): build once
+            if len(self._eval_cache) > 16:
+                self._eval_cache.clear()
+            matrix = self._eval_cache[key] = sp.csr_matrix(self.evaluator(s_points))
+        out = matrix @ q
         return out.reshape((6, s_points.size) + out.shape[1:])

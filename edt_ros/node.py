@@ -1,0 +1,330 @@
+"""The EDT simulation node: timer-stepped core, current commands in, state out, MCAP log.
+
+Run it with ``edt-sim --ros-args --params-file config/default.yaml`` (pip
+install) or ``ros2 run edt_ros edt_sim`` (ROS install). Topics, frames, QoS
+and parameters are listed in the README.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import math
+import signal
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState, PointCloud2
+from std_msgs.msg import Float64
+from std_srvs.srv import SetBool, Trigger
+
+from edt_dynamics import state as S
+from edt_dynamics.config import dump_config
+from edt_dynamics.diagnostics import snapshot
+from edt_dynamics.integrate import IntegrationError
+from edt_dynamics.parameters import ParameterError
+from edt_dynamics.simulation import Simulation
+
+from . import __version__
+from . import convert as C
+from .params import NODE_SECTION, RUNTIME_CHANGEABLE, NodeParameters, declarations, split
+
+NODE_NAME = "edt_sim"
+RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+# Reliable /clock matches both reliable and best-effort subscribers (rclcpp ClockQoS is best effort).
+CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+ORBIT_NAMES = ["a", "e", "raan", "inc", "argp", "nu"]
+
+
+class EDTSimNode(Node):
+    """Simulation node; constructor raises :class:`ParameterError` on invalid parameters."""
+
+    def __init__(self, **kwargs):
+        super().__init__(NODE_NAME, **kwargs)
+        try:
+            for name, default, descriptor in declarations():
+                self.declare_parameter(name, default, descriptor)
+        except (InvalidParameterValueException, InvalidParameterTypeException) as err:
+            raise ParameterError(_param_name(err), f": {err}") from None
+        values = {name: self.get_parameter(name).value for name, _, _ in declarations()}
+        self.config, self.settings = split(values)
+        self.sim = Simulation(self.config)
+        self.commanded = self.config.scenario.current
+        self.counters = dict(rejected=0, clamped=0, received=0, timeouts=0)
+        self.last_error = ""
+        self.paused = False
+        self.done = False
+        self._last_cmd_t = 0.0
+        self._timed_out = False
+        self._ticks = 0
+        self._wall0 = time.monotonic()
+        self._sim0 = 0.0
+        self._next_progress = 0.0
+        self._last_flush = time.monotonic()
+        self._s_points = self._cloud_points()
+        self._make_io()
+        self.log = self._open_log() if self.settings.log else None
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        period = self.settings.step / self.settings.real_time_factor if self.settings.real_time_factor > 0 else 1e-3
+        # The simulator paces itself by the steady clock: with use_sim_time it would wait for its own /clock.
+        self.timer = self.create_timer(period, self._tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._publish(self.sim.t)
+        self.get_logger().info(
+            f"EDT simulation: N_e={self.config.discretization.num_elements}, step {self.settings.step:g} s, "
+            f"real-time factor {self.settings.real_time_factor or 'max'}, duration "
+            f"{self.config.scenario.duration or 'unbounded'} s, log {self.log_path or 'off'}")
+
+    # ---------------------------------------------------------------- set-up
+    def _make_io(self) -> None:
+        self.pub = {
+            "clock": self.create_publisher(ClockMsg, "/clock", CLOCK_QOS),
+            "pose_a": self.create_publisher(PoseStamped, "~/body_a/pose", RELIABLE),
+            "pose_b": self.create_publisher(PoseStamped, "~/body_b/pose", RELIABLE),
+            "cloud": self.create_publisher(PointCloud2, "~/tether/points", qos_profile_sensor_data),
+            "libration": self.create_publisher(JointState, "~/libration", RELIABLE),
+            "orbit": self.create_publisher(JointState, "~/orbit", RELIABLE),
+            "current": self.create_publisher(JointState, "~/current", RELIABLE),
+            "tip": self.create_publisher(JointState, "~/tether/tip", RELIABLE),
+            "diagnostics": self.create_publisher(DiagnosticArray, "/diagnostics", RELIABLE),
+        }
+        self.cmd_topic = self.resolve_topic_name("~/current_cmd")
+        self.create_subscription(Float64, "~/current_cmd", self._on_command, RELIABLE)
+        self.create_service(Trigger, "~/reset", self._on_reset)
+        self.create_service(SetBool, "~/pause", self._on_pause)
+
+    def _cloud_points(self) -> np.ndarray:
+        n = self.settings.tether_points or self.config.discretization.num_elements + 1
+        return np.linspace(0.0, self.config.tether.length, n)
+
+    def _open_log(self):
+        from .mcap_log import McapLog
+
+        path = Path(self.settings.log_path) if self.settings.log_path else Path("results") / (
+            "edt_sim_" + _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%dT%H%M%SZ") + ".mcap")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        log = McapLog(path, metadata={
+            "edt_sim": {"version": __version__, "node": self.get_fully_qualified_name()},
+            "config": {"yaml": dump_config(self.config)},
+            "node_settings": {k: str(v) for k, v in vars(self.settings).items()},
+        })
+        for key, pub in self.pub.items():
+            log.add_channel(pub.topic_name, pub.msg_type)
+        log.add_channel(self.cmd_topic, Float64)
+        self.log_path = str(path)
+        return log
+
+    log_path = ""
+
+    # ---------------------------------------------------------------- stepping
+    def _tick(self) -> None:
+        if self.paused or self.done:
+            return
+        budget_end = time.monotonic() + (0.02 if self.settings.real_time_factor == 0 else 0.0)
+        while True:
+            if not self._step():
+                return
+            if time.monotonic() >= budget_end or self.paused or self.done:
+                return
+
+    def _step(self) -> bool:
+        """Advance one step and publish; False when the run ended or failed."""
+        duration = self.config.scenario.duration
+        t_next = self.sim.t + self.settings.step
+        if duration > 0:
+            t_next = min(t_next, duration)
+        try:
+            self._apply_current(self.sim.t)
+            self.sim.advance(t_next)
+        except (IntegrationError, ValueError) as err:
+            self.last_error = str(err)
+            self.paused = True
+            self.get_logger().error(f"integration failed, simulation paused (call ~/reset): {err}")
+            self._publish_diagnostics(self.sim.t)
+            return False
+        self._ticks += 1
+        if self._ticks % self.settings.publish_every == 0 or (duration > 0 and t_next >= duration):
+            self._publish(self.sim.t)
+        self._report_progress()
+        if duration > 0 and self.sim.t >= duration:
+            self.done = True
+            self.get_logger().info(f"reached duration {duration:g} s")
+            return False
+        return True
+
+    def _apply_current(self, t: float) -> None:
+        """Zero-order hold of the last valid command; safe current after a timeout."""
+        s = self.settings
+        target = self.commanded
+        if s.command_timeout > 0 and t - self._last_cmd_t > s.command_timeout:
+            if not self._timed_out:
+                self._timed_out = True
+                self.counters["timeouts"] += 1
+                self.get_logger().warning(
+                    f"no valid current command for {s.command_timeout:g} s: applying safe current {s.safe_current:g} A")
+            target = s.safe_current
+        self.sim.set_current(target)
+
+    def _report_progress(self) -> None:
+        dur, every = self.config.scenario.duration, self.settings.progress_every
+        if dur <= 0 or every <= 0 or self.sim.t + 1e-9 < self._next_progress:
+            return
+        self.get_logger().info(f"t = {self.sim.t:.1f} s ({100 * self.sim.t / dur:.0f} %), "
+                               f"real-time factor {self.achieved_rtf():.0f}")
+        self._next_progress += every * dur
+
+    def achieved_rtf(self) -> float:
+        wall = time.monotonic() - self._wall0
+        return (self.sim.t - self._sim0) / wall if wall > 0 else 0.0
+
+    # ---------------------------------------------------------------- outputs
+    def _send(self, key: str, msg, t: float) -> None:
+        pub = self.pub[key]
+        pub.publish(msg)
+        if self.log is not None:
+            self.log.write(pub.topic_name, msg, C.time_ns(t))
+
+    def _publish(self, t: float) -> None:
+        y, model = self.sim.y, self.sim.model
+        snap = snapshot(model, y, self._s_points)
+        self._send("clock", C.clock(t), t)
+        self._send("pose_a", C.pose(t, snap.r_A_N, snap.C_NA), t)
+        self._send("pose_b", C.pose(t, snap.r_B_N, snap.C_NB), t)
+        self._send("cloud", C.tether_cloud(t, snap.R_T_N - snap.P_A_N[:, None], snap.s, snap.displacement,
+                                           snap.tension, snap.strain), t)
+        self._send("libration", C.named(t, ["alpha", "beta"], y[S.LIBRATION], y[S.LIBRATION_RATE]), t)
+        self._send("orbit", C.named(t, ORBIT_NAMES, y[S.ORBIT]), t)
+        self._send("current", C.named(t, ["applied", "commanded"], [self.sim.current, self.commanded]), t)
+        tip = model.layout.q.start + model.tether.tip_row
+        self._send("tip", C.named(t, ["w_L"], [y[tip]], [y[tip + model.tether.n_q]]), t)
+        self._publish_diagnostics(t)
+        if self.log is not None and time.monotonic() - self._last_flush > 1.0:
+            self.log.flush()  # a killed run keeps everything up to about a second ago
+            self._last_flush = time.monotonic()
+
+    def _publish_diagnostics(self, t: float) -> None:
+        work = self.sim.integrator.work
+        level = C.ERROR if self.last_error else (C.WARN if self._timed_out else C.OK)
+        message = self.last_error or ("command timeout: safe current" if self._timed_out else "running")
+        if self.paused and not self.last_error:
+            message = "paused"
+        values = dict(sim_time_s=f"{t:.6f}", real_time_factor=f"{self.achieved_rtf():.1f}",
+                      steps=work.nsteps, residual_evaluations=work.nfev, jacobians=work.njev,
+                      restarts=work.nrestarts, current_applied_A=self.sim.current, **{
+                          f"commands_{k}": v for k, v in self.counters.items()}, last_error=self.last_error)
+        self._send("diagnostics", C.diagnostics(t, "edt_sim: integrator", level, message, values), t)
+
+    # ---------------------------------------------------------------- inputs
+    def _on_command(self, msg: Float64) -> None:
+        t = self.sim.t
+        if self.log is not None:
+            self.log.write(self.cmd_topic, msg, C.time_ns(t))
+        self.counters["received"] += 1
+        value, limit = msg.data, self.settings.current_limit
+        if not math.isfinite(value):
+            self.counters["rejected"] += 1
+            self.get_logger().warning(f"rejected non-finite current command {value!r}", throttle_duration_sec=1.0)
+            return
+        if abs(value) > limit:
+            self.counters["clamped"] += 1
+            self.get_logger().warning(f"current command {value:g} A clamped to ±{limit:g} A",
+                                      throttle_duration_sec=1.0)
+            value = math.copysign(limit, value)
+        self.commanded = float(value)
+        self._last_cmd_t = t
+        if self._timed_out:
+            self._timed_out = False
+            self.get_logger().info("current commands resumed")
+
+    def _on_reset(self, request, response):
+        self.sim = Simulation(self.config)
+        self.commanded = self.config.scenario.current
+        self._last_cmd_t, self._timed_out, self.last_error = 0.0, False, ""
+        self.done = False  # the pause state is kept: reset while paused stays paused at t = 0
+        self._wall0, self._sim0, self._next_progress = time.monotonic(), 0.0, 0.0
+        self._publish(0.0)
+        response.success, response.message = True, "simulation reset to t = 0"
+        self.get_logger().info(response.message)
+        return response
+
+    def _on_pause(self, request, response):
+        self.paused = bool(request.data)
+        if not self.paused:
+            self._wall0, self._sim0 = time.monotonic(), self.sim.t
+        response.success, response.message = True, "paused" if self.paused else "running"
+        return response
+
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        updates = {}
+        for p in params:
+            if p.name not in RUNTIME_CHANGEABLE:
+                return SetParametersResult(
+                    successful=False,
+                    reason=f"{p.name} is fixed while the node runs (restart the node to change it); "
+                           f"changeable now: {sorted(RUNTIME_CHANGEABLE)}")
+            updates[p.name.split(".", 1)[1]] = p.value
+        try:
+            new = NodeParameters(**{**vars(self.settings), **updates})
+        except ParameterError as err:
+            return SetParametersResult(successful=False, reason=str(err.with_prefix(NODE_SECTION)))
+        if new.real_time_factor != self.settings.real_time_factor:
+            period = new.step / new.real_time_factor if new.real_time_factor > 0 else 1e-3
+            self.timer.timer_period_ns = int(period * 1e9)
+            self.timer.reset()
+            self._wall0, self._sim0 = time.monotonic(), self.sim.t
+        self.settings = new
+        return SetParametersResult(successful=True)
+
+    def close(self) -> None:
+        """Finish the log (idempotent)."""
+        if self.log is not None:
+            self.log.close()
+            self.get_logger().info(f"log written: {self.log_path}")
+            self.log = None
+
+
+def _param_name(err: Exception) -> str:
+    text = str(err)
+    for name, _, _ in declarations():
+        if name in text:
+            return name
+    return "parameter"
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Console entry point (``edt-sim`` / ``ros2 run edt_ros edt_sim``)."""
+    argv = sys.argv if argv is None else argv
+    rclpy.init(args=argv)
+    signal.signal(signal.SIGTERM, lambda *_: rclpy.try_shutdown())
+    node = None
+    try:
+        node = EDTSimNode()
+        while rclpy.ok() and not node.done:
+            rclpy.spin_once(node, timeout_sec=0.1)
+        if node.done:
+            print(f"edt_sim: done at t = {node.sim.t:g} s, real-time factor {node.achieved_rtf():.0f}; "
+                  f"log: {node.log_path or 'off'}", flush=True)
+        return 0
+    except ParameterError as err:
+        print(f"edt_sim: invalid parameter: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 0
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
