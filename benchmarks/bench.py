@@ -78,6 +78,49 @@ def warm_up() -> None:
         orbit_run(2, 10.0, integ, quad)
 
 
+def node_overhead(quick: bool) -> None:
+    """The ROS node (logging on, as fast as possible, 1 s steps) against the core alone, same steps."""
+    try:
+        import rclpy
+        from rclpy.parameter import Parameter
+        from rclpy.signals import SignalHandlerOptions
+
+        from edt_ros.node import EDTSimNode
+    except ImportError as err:  # the core benchmarks do not need ROS
+        print(f"(node benchmark skipped: {err})")
+        return
+    import os
+    import tempfile
+
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "OFF")
+    duration = 300.0 if quick else 1800.0
+    for ne in (10, 32):
+        ctx = rclpy.Context()
+        rclpy.init(context=ctx, signal_handler_options=SignalHandlerOptions.NO)
+        with tempfile.TemporaryDirectory() as tmp:
+            node = EDTSimNode(context=ctx, parameter_overrides=[
+                Parameter("discretization.num_elements", value=ne), Parameter("scenario.duration", value=duration),
+                Parameter("sim.log_path", value=f"{tmp}/bench.mcap"), Parameter("sim.progress_every", value=0.0)])
+            start = time.perf_counter()
+            while not node.done:
+                rclpy.spin_once(node, timeout_sec=0.0)
+            node_wall = time.perf_counter() - start
+            node.close()
+            size = Path(f"{tmp}/bench.mcap").stat().st_size
+            node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+        cfg = SimulationConfig().replace(discretization={"num_elements": ne}, scenario={"duration": duration})
+        sim = Simulation(cfg)
+        start = time.perf_counter()
+        for k in range(1, int(duration) + 1):
+            sim.advance(float(k))
+        core_wall = time.perf_counter() - start
+        row("node, logging on, as fast as possible", f"N_e={ne}, {duration:.0f} s", node_wall, None,
+            f"real-time factor {duration / node_wall:.0f}x, log {size / 1e6:.1f} MB")
+        row("core alone, same 1 s steps", f"N_e={ne}, {duration:.0f} s", core_wall, node_wall / core_wall,
+            f"node overhead {(node_wall - core_wall) / node_wall:.0%} of node wall time")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="smaller sizes and shorter runs")
@@ -145,6 +188,8 @@ def main() -> int:
         row("cost per simulated second, fast", f"N_e={ne}", costs[ne], None, f"{work['nsteps']} steps")
     slope = math.log(costs[128] / costs[16]) / math.log(8.0)
     row("growth exponent of cost, 16 -> 128 elements", "p in N_e^p", None, None, f"p = {slope:.2f}")
+
+    node_overhead(quick)
 
     Path(args.out).write_text(json.dumps({"rows": ROWS, "quick": quick, "python": platform.python_version()},
                                          indent=2))

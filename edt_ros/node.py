@@ -55,7 +55,8 @@ class EDTSimNode(Node):
             for name, default, descriptor in declarations():
                 self.declare_parameter(name, default, descriptor)
         except (InvalidParameterValueException, InvalidParameterTypeException) as err:
-            raise ParameterError(_param_name(err), f": {err}") from None
+            name = _param_name(err)
+            raise ParameterError(name, f": {str(err).removesuffix(': ' + name)}") from None
         values = {name: self.get_parameter(name).value for name, _, _ in declarations()}
         self.config, self.settings = split(values)
         self.sim = Simulation(self.config)

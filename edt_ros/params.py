@@ -69,6 +69,9 @@ def _descriptor(name: str, f: dataclasses.Field) -> tuple[Any, ParameterDescript
             d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
     elif isinstance(default, float):
         d.type = ParameterType.PARAMETER_DOUBLE
+        # Accept ``20000`` for a double (ROS would refuse the integer); the dataclass
+        # validation below converts it and rejects anything that is not a number.
+        d.dynamic_typing = True
         if lo is not None and hi is not None:
             d.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
     elif isinstance(default, tuple):
