@@ -77,8 +77,9 @@ class Integrator:
         raise NotImplementedError
 
 
-#: IDA objects that were initialised but never stepped. sksundae 1.2 crashes
-#: (SuperLU_MT free) when such an object is deallocated, so they are kept.
+#: IDA objects that were initialised but could not be stepped before release.
+#: sksundae 1.2 crashes (SuperLU_MT free) when an IDA object that was
+#: initialised but never stepped is deallocated; see IDAIntegrator.__del__.
 _NEVER_STEPPED: list = []
 
 
@@ -89,8 +90,13 @@ class IDAIntegrator(Integrator):
     _fresh = False
 
     def __del__(self):
+        # Work around the sksundae crash above: take one internal step so the
+        # linear solver is set up before the object is freed.
         if self._fresh:
-            _NEVER_STEPPED.append(self._solver)
+            try:
+                self._solver.step(self.t + 1.0, method="onestep")
+            except Exception:  # noqa: BLE001 - last resort: keep it alive instead
+                _NEVER_STEPPED.append(self._solver)
 
     def __init__(self, model, rtol: float, atol: float, max_step: float = 0.0,
                  linear_solver: str = "superlu-mt"):

@@ -61,11 +61,16 @@ def pose(t: float, r_N: np.ndarray, C_NB: np.ndarray) -> PoseStamped:
 
 
 def named(t: float, names: list[str], values, rates=None) -> JointState:
-    """Named scalars: ``position`` holds the values, ``velocity`` their rates (if any)."""
-    msg = JointState(header=header(t, ""), name=list(names), position=[float(v) for v in values])
-    if rates is not None:
-        msg.velocity = [float(v) for v in rates]
-    return msg
+    """Named scalars: ``position`` holds the values, ``velocity`` their rates (NaN if none), ``effort`` NaN.
+
+    All three arrays are always filled: with a trailing empty float64 array
+    the Jazzy rmw pads the serialized message beyond its CDR size, which
+    strict readers (rosbags) reject.
+    """
+    n = len(names)
+    nan = [math.nan] * n
+    return JointState(header=header(t, ""), name=list(names), position=[float(v) for v in values],
+                      velocity=nan if rates is None else [float(v) for v in rates], effort=nan)
 
 
 def tether_cloud(t: float, points_rel_N: np.ndarray, s: np.ndarray, displacement: np.ndarray,

@@ -59,6 +59,7 @@ class EDTSimNode(Node):
             raise ParameterError(name, f": {str(err).removesuffix(': ' + name)}") from None
         values = {name: self.get_parameter(name).value for name, _, _ in declarations()}
         self.config, self.settings = split(values)
+        self.log = self._open_log() if self.settings.log else None  # before the model: fail early on a bad path
         self.sim = Simulation(self.config)
         self.commanded = self.config.scenario.current
         self.counters = dict(rejected=0, clamped=0, received=0, timeouts=0)
@@ -74,7 +75,7 @@ class EDTSimNode(Node):
         self._last_flush = time.monotonic()
         self._s_points = self._cloud_points()
         self._make_io()
-        self.log = self._open_log() if self.settings.log else None
+        self._add_log_channels()
         self.add_on_set_parameters_callback(self._on_set_parameters)
         period = self.settings.step / self.settings.real_time_factor if self.settings.real_time_factor > 0 else 1e-3
         # The simulator paces itself by the steady clock: with use_sim_time it would wait for its own /clock.
@@ -118,11 +119,15 @@ class EDTSimNode(Node):
             "config": {"yaml": dump_config(self.config)},
             "node_settings": {k: str(v) for k, v in vars(self.settings).items()},
         })
-        for key, pub in self.pub.items():
-            log.add_channel(pub.topic_name, pub.msg_type)
-        log.add_channel(self.cmd_topic, Float64)
         self.log_path = str(path)
         return log
+
+    def _add_log_channels(self) -> None:
+        if self.log is None:
+            return
+        for pub in self.pub.values():
+            self.log.add_channel(pub.topic_name, pub.msg_type)
+        self.log.add_channel(self.cmd_topic, Float64)
 
     log_path = ""
 
@@ -317,6 +322,9 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     except ParameterError as err:
         print(f"edt_sim: invalid parameter: {err}", file=sys.stderr)
+        return 2
+    except FileExistsError as err:
+        print(f"edt_sim: refusing to overwrite the log: {err} (set sim.log_path to a new file)", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 0
