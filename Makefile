@@ -1,7 +1,8 @@
 # Developer and CI entry points. `make test` is what .ci/run calls.
 #
 #   make setup      .venv with the project (editable, [test] extra) and the ROS wheels
-#   make run        the default scenario -> results/default
+#   make run        the simulator node on the default scenario -> results/edt_sim_<UTC>.mcap
+#   make run-core   the same scenario through the core alone -> results/default
 #   make test       fast test suite (CI=true unless set: a missing rclpy is an error)
 #   make test-slow  the slow verification studies (-m slow)
 #   make lint       ruff
@@ -25,7 +26,7 @@ STAMP  := $(VENV)/.setup-stamp
 CONSTRAINTS := constraints.txt
 SETUP_INPUTS := pyproject.toml $(CONSTRAINTS) requirements-ros.txt
 
-.PHONY: setup run test test-slow lint bench clean distclean
+.PHONY: setup run run-core test test-slow lint bench clean distclean
 
 setup: $(STAMP)
 
@@ -39,7 +40,17 @@ $(STAMP): $(SETUP_INPUTS)
 	$(PIP) check
 	touch $@
 
+# The simulator node on the default scenario (one orbit, as fast as possible);
+# it writes results/edt_sim_<UTC time>.mcap and prints where. Discovery stays on
+# this machine unless ROS_AUTOMATIC_DISCOVERY_RANGE says otherwise.
 run: setup
+	mkdir -p results/ros_log
+	ROS_AUTOMATIC_DISCOVERY_RANGE=$${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST} \
+	ROS_LOG_DIR=$${ROS_LOG_DIR:-$(CURDIR)/results/ros_log} \
+	$(VENV)/bin/edt-sim --ros-args --params-file config/default.yaml
+
+# The same scenario through the core alone (no ROS): summary + results/default/
+run-core: setup
 	$(VENV)/bin/edt-run --config config/default.yaml --out results/default
 
 test: setup

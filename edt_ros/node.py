@@ -21,6 +21,7 @@ from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -73,6 +74,7 @@ class EDTSimNode(Node):
         self._sim0 = 0.0
         self._next_progress = 0.0
         self._last_flush = time.monotonic()
+        self._last_diag = -math.inf
         self._s_points = self._cloud_points()
         self._make_io()
         self._add_log_channels()
@@ -212,7 +214,9 @@ class EDTSimNode(Node):
         self._send("current", C.named(t, ["applied", "commanded"], [self.sim.current, self.commanded]), t)
         tip = model.layout.q.start + model.tether.tip_row
         self._send("tip", C.named(t, ["w_L"], [y[tip]], [y[tip + model.tether.n_q]]), t)
-        self._publish_diagnostics(t)
+        # diagnostics at about 1 Hz of wall time (the ROS convention), and at the end of a run
+        if time.monotonic() - self._last_diag >= 1.0 or self.done or self.sim.t >= self.config.scenario.duration > 0:
+            self._publish_diagnostics(t)
         if self.log is not None and time.monotonic() - self._last_flush > 1.0:
             self.log.flush()  # a killed run keeps everything up to about a second ago
             self._last_flush = time.monotonic()
@@ -228,6 +232,7 @@ class EDTSimNode(Node):
                       restarts=work.nrestarts, current_applied_A=self.sim.current, **{
                           f"commands_{k}": v for k, v in self.counters.items()}, last_error=self.last_error)
         self._send("diagnostics", C.diagnostics(t, "edt_sim: integrator", level, message, values), t)
+        self._last_diag = time.monotonic()
 
     # ---------------------------------------------------------------- inputs
     def _on_command(self, msg: Float64) -> None:
@@ -310,11 +315,13 @@ def main(argv: list[str] | None = None) -> int:
     """Console entry point (``edt-sim`` / ``ros2 run edt_ros edt_sim``)."""
     argv = sys.argv if argv is None else argv
     rclpy.init(args=argv)
-    signal.signal(signal.SIGTERM, lambda *_: rclpy.try_shutdown())
+    stop = []
+    # SIGTERM (and SIGINT, which rclpy also handles) end the loop; the log is finished below.
+    signal.signal(signal.SIGTERM, lambda *_: stop.append(True))
     node = None
     try:
         node = EDTSimNode()
-        while rclpy.ok() and not node.done:
+        while rclpy.ok() and not node.done and not stop:
             rclpy.spin_once(node, timeout_sec=0.1)
         if node.done:
             print(f"edt_sim: done at t = {node.sim.t:g} s, real-time factor {node.achieved_rtf():.0f}; "
@@ -326,7 +333,7 @@ def main(argv: list[str] | None = None) -> int:
     except FileExistsError as err:
         print(f"edt_sim: refusing to overwrite the log: {err} (set sim.log_path to a new file)", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, ExternalShutdownException):
         return 0
     finally:
         if node is not None:

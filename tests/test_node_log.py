@@ -50,7 +50,8 @@ def test_log_round_trips_through_rosbags_and_mcap_ros2(tmp_path, rclpy_module):
     assert str(log) in out
     data = read_log(log)  # rosbags AnyReader, types from the embedded schemas
     assert TOPICS <= set(data)
-    assert all(len(data[t]) == 13 for t in TOPICS - {"/edt_sim/current_cmd"})  # t = 0, 1, ..., 12
+    assert all(len(data[t]) == 13 for t in TOPICS - {"/edt_sim/current_cmd", "/diagnostics"})  # t = 0, 1, ..., 12
+    assert 1 <= len(data["/diagnostics"]) <= 13  # about 1 Hz of wall time, and at the end
     times = [t for t, _ in data["/edt_sim/body_a/pose"]]
     assert times == [k * 1_000_000_000 for k in range(13)]  # log time = sim time
     stamp = data["/edt_sim/body_a/pose"][5][1].header.stamp
