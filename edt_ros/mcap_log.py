@@ -5,6 +5,10 @@ message encoding ``cdr`` whose schema is the complete ``ros2msg`` definition of
 its type (named ``pkg/msg/Type``), as rosbag2's MCAP storage plugin writes it.
 ``ros2 bag``, ``rosbags`` (``AnyReader`` with no typestore), ``mcap-ros2-support``
 and ``rclpy.serialization.deserialize_message`` decode it without this module.
+One spelling differs from rosbag2's C++ writer: the dependency lines read
+``MSG: pkg/msg/Type`` (rosbag2's ``docs/message_definition_encoding.md`` and the
+MCAP spec) where rosbag2 writes the field's own spelling ``MSG: pkg/Type``;
+rosbags and mcap-ros2-support accept both.
 
 Durability model
     Messages collect in an in-memory chunk (``chunk_size`` bytes, zstd-compressed).
@@ -17,8 +21,10 @@ Durability model
     rewrites it into a complete file.
 
 Only :class:`McapLog` (``add_channel``/``write``) needs the ROS 2 wheels
-(``rclpy`` to serialise, the ament index to find ``.msg`` files); ``recover`` needs
-only ``mcap``, and ``read_log`` only ``rosbags``. They are imported where used.
+(``rclpy`` to serialise, their share directory for the ``.msg`` files);
+``recover`` needs only ``mcap`` and ``read_log`` only ``rosbags``. ``mcap`` is
+imported with this module, the others where they are used. Signals are not
+handled here: the node closes the log on SIGINT/SIGTERM (``with`` or ``close()``).
 """
 
 from __future__ import annotations
@@ -29,12 +35,13 @@ import operator
 import os
 import re
 import struct
+import sys
 import threading
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
-from mcap.exceptions import McapError, UnsupportedCompressionError
+from mcap.exceptions import EndOfFile, McapError, UnsupportedCompressionError
 from mcap.records import Attachment, Channel, DataEnd, Header, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
@@ -123,11 +130,26 @@ def _split_type_name(type_name: str) -> tuple[str, str, str]:
     return parts[0], parts[1], parts[2]
 
 
-def _share_file(type_name: str, suffix: str) -> Path:
-    from ament_index_python.packages import get_package_share_directory
+def _package_share(package: str) -> Path:
+    """Share directory of ``package``: the ament index on ``AMENT_PREFIX_PATH``, else the interpreter's prefix."""
+    if os.environ.get("AMENT_PREFIX_PATH"):
+        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
 
+        try:
+            return Path(get_package_share_directory(package))
+        except PackageNotFoundError:
+            pass
+    # The ros-jazzy PyPI wheels install share/ and the ament index under the venv prefix
+    # without setting AMENT_PREFIX_PATH: look there, as if it were on the path.
+    prefix = Path(sys.prefix)
+    if (prefix / "share" / "ament_index" / "resource_index" / "packages" / package).is_file():
+        return prefix / "share" / package
+    raise LookupError(f"package {package!r} is not in the ament index (AMENT_PREFIX_PATH or {prefix})")
+
+
+def _share_file(type_name: str, suffix: str) -> Path:
     package, interface, name = _split_type_name(type_name)
-    return Path(get_package_share_directory(package)) / interface / f"{name}{suffix}"
+    return _package_share(package) / interface / f"{name}{suffix}"
 
 
 def _read_msg_file(type_name: str) -> str:
@@ -184,7 +206,7 @@ def _type_hash(type_name: str) -> str:
     """RIHS type hash from the type-description ``.json`` next to the ``.msg``; ``""`` if unknown."""
     try:
         doc = json.loads(_share_file(type_name, ".json").read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+    except (OSError, LookupError, ValueError):
         return ""
     for entry in doc.get("type_hashes", []):
         if entry.get("type_name") == type_name:
@@ -196,8 +218,9 @@ def qos_profiles_yaml(profiles: Iterable[Any]) -> str:
     """``offered_qos_profiles`` channel metadata for rclpy ``QoSProfile`` objects (rosbag2 Jazzy form).
 
     Policies are lower-case names (``keep_last``, ``reliable``, ``transient_local``),
-    durations ``{sec, nsec}``: the form rosbag2 9 (Jazzy) writes and reads. Humble's
-    rosbag2 expects integer policies instead; ``rosbags`` reads both.
+    durations ``{sec, nsec}``: the form Jazzy's rosbag2 writes (bag metadata version 9).
+    Humble's rosbag2 expects integer policies instead; ``rosbags`` reads both. Not
+    checked here against ``ros2 bag play`` (no rosbag2 in the PyPI wheels).
     """
     def duration(d: Any) -> str:
         ns = int(d.nanoseconds)
@@ -331,6 +354,8 @@ class McapLog:
         chunk_size: int = 256 * 1024,
         profile: str = "ros2",
     ) -> None:
+        if not hasattr(Writer, "flush"):  # fail here rather than lose the crash guarantee later
+            raise ImportError("edt_ros.mcap_log needs mcap's Writer.flush() (mcap 1.6.0, as pinned in constraints.txt)")
         chunk_size = operator.index(chunk_size)
         if chunk_size <= 0:
             raise ValueError(f"`chunk_size` must be positive, got {chunk_size}")
@@ -469,7 +494,7 @@ class McapLog:
         """
         with self._lock:
             self._check_open("flush")
-            self._writer.flush()  # public since mcap 1.6: ends the chunk in progress, writes it
+            self._writer.flush()  # public API: ends the chunk in progress and writes it (no private hooks)
             if fsync:
                 self._sink.fsync()
 
@@ -549,16 +574,22 @@ def recover(src: str | os.PathLike[str], dst: str | os.PathLike[str]) -> dict[st
             counts: dict[str, int] = {}
             orphans = 0
             stop = _stop_errors()
+            good = f.tell()  # end of the last record read whole (a chunk's records come out together)
             while True:
                 # Only reading may fail for "the file ends here"; errors while writing propagate.
                 try:
                     record = next(records)
-                except StopIteration:
-                    reason = "end of file without data end record"
+                except StopIteration:  # pragma: no cover - the reader raises EndOfFile instead
+                    reason = "end of file between records (no data end record)"
                     break
                 except stop as exc:
-                    reason = f"incomplete or damaged record near byte {f.tell()}: {type(exc).__name__}: {exc}"
+                    if isinstance(exc, EndOfFile) and good == size:
+                        reason = "end of file between records (no data end record)"
+                    else:
+                        reason = (f"dropped the last {size - good} bytes: incomplete or damaged record at byte {good}"
+                                  f" ({type(exc).__name__}: {exc})")
                     break
+                good = f.tell()
                 if isinstance(record, Schema):
                     if record.id not in schemas:
                         schemas[record.id] = writer.register_schema(record.name, record.encoding, record.data)

@@ -1,0 +1,580 @@
+"""MCAP logs (edt_ros.mcap_log): rosbag2 layout, three independent readers, no overwrite, crash recovery.
+
+The readers are the ones a user without this project has: rosbags ``AnyReader``
+with no typestore (types from the embedded schemas), mcap-ros2-support's
+``read_ros2_messages`` and ``rclpy.serialization.deserialize_message``; the
+file layout is inspected with mcap's own reader.
+"""
+
+from __future__ import annotations
+
+import array
+import os
+import select
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+try:  # mcap (and rosbags) come with the ROS wheels (requirements-ros.txt), like rclpy: the same gate
+    import mcap  # noqa: F401
+except ImportError as exc:
+    if os.environ.get("CI", "").strip().lower() in ("true", "1"):
+        raise
+    pytest.skip(f"mcap is not importable ({exc}); install the ROS wheels with `make setup`", allow_module_level=True)
+
+from mcap.exceptions import McapError  # noqa: E402
+from mcap.reader import NonSeekingReader, make_reader  # noqa: E402
+
+from edt_ros.mcap_log import (  # noqa: E402
+    DEFINITION_SEPARATOR,
+    McapLog,
+    msg_dependencies,
+    read_log,
+    recover,
+    ros2msg_definition,
+)
+
+REPO = Path(__file__).resolve().parents[1]
+CLOUD_FIELDS = ("x", "y", "z", "tension")
+CLOUD_DTYPE = np.dtype([(name, "<f8") for name in CLOUD_FIELDS])
+
+
+# --- helpers ---
+
+def cloud_points(n: int, seed: int = 0) -> np.ndarray:
+    """Tether-like points at orbital radius (FLOAT64: float32 would lose ~0.5 m at 6.8e6 m)."""
+    rng = np.random.default_rng(seed)
+    pts = np.zeros(n, CLOUD_DTYPE)
+    pts["x"] = 6.778e6 + rng.normal(0.0, 10.0, n)
+    pts["y"] = np.linspace(0.0, 5.0e3, n)
+    pts["z"] = rng.normal(0.0, 1.0, n)
+    pts["tension"] = rng.uniform(0.0, 2.0, n)
+    return pts
+
+
+def make_cloud(pts: np.ndarray, stamp_ns: int = 0, frame_id: str = "edt_orbit"):
+    from sensor_msgs.msg import PointCloud2, PointField
+
+    msg = PointCloud2()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+    msg.header.frame_id = frame_id
+    msg.height, msg.width = 1, len(pts)
+    msg.fields = [PointField(name=name, offset=pts.dtype.fields[name][1], datatype=PointField.FLOAT64, count=1)
+                  for name in pts.dtype.names]
+    msg.is_bigendian = False
+    msg.point_step = pts.dtype.itemsize
+    msg.row_step = pts.dtype.itemsize * len(pts)
+    data = array.array("B")
+    data.frombytes(pts.tobytes())
+    msg.data = data
+    msg.is_dense = True
+    return msg
+
+
+def sections(definition: str) -> list[tuple[str, str]]:
+    """Split a ros2msg schema into (type name, text); the first name is '' (the main definition)."""
+    parts = definition.split(f"\n{DEFINITION_SEPARATOR}\n")
+    out = [("", parts[0])]
+    for part in parts[1:]:
+        head, _, body = part.partition("\n")
+        assert head.startswith("MSG: "), head
+        out.append((head[len("MSG: "):], body))
+    return out
+
+
+def share_msg(type_name: str) -> str:
+    pkg, _, name = type_name.split("/")
+    return (Path(sys.prefix) / "share" / pkg / "msg" / f"{name}.msg").read_text(encoding="utf-8")
+
+
+def sample_messages():
+    """One message of each logged type, with distinctive values; returns {topic: (type, [(t_ns, msg)])}."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+    from geometry_msgs.msg import PoseStamped
+    from sensor_msgs.msg import PointCloud2
+    from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
+
+    out = {}
+    out["/edt/current"] = (Float64, [(1_000_000 * k, Float64(data=0.25 * k - 1.0)) for k in range(5)])
+
+    pose = PoseStamped()
+    pose.header.stamp.sec, pose.header.stamp.nanosec = 12, 345_000_000
+    pose.header.frame_id = "eci"
+    pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = 6.778137e6, -1.5e3, 42.125
+    pose.pose.orientation.x, pose.pose.orientation.y = 0.1, -0.2
+    pose.pose.orientation.z, pose.pose.orientation.w = 0.3, float(np.sqrt(1 - 0.14))
+    out["/edt/pose_A"] = (PoseStamped, [(12_345_000_000, pose)])
+
+    out["/edt/tether"] = (PointCloud2, [(2_000_000_000, make_cloud(cloud_points(33), 2_000_000_000))])
+
+    diag = DiagnosticArray()
+    diag.header.stamp.sec = 3
+    status = DiagnosticStatus(level=DiagnosticStatus.WARN, name="edt/integrator", message="step rejected",
+                              hardware_id="sim")
+    status.values = [KeyValue(key="nfev", value="1234"), KeyValue(key="h", value="1.5e-3")]
+    diag.status = [status, DiagnosticStatus(level=DiagnosticStatus.OK, name="edt/energy", message="ok")]
+    out["/diagnostics"] = (DiagnosticArray, [(3_000_000_000, diag)])
+
+    arr = Float64MultiArray()
+    arr.layout.dim = [MultiArrayDimension(label="node", size=2, stride=6),
+                      MultiArrayDimension(label="uvw", size=3, stride=3)]
+    arr.layout.data_offset = 0
+    arr.data = [0.5, -1.25, 3.0, 1e-9, 6.8e6, -0.0]
+    out["/edt/state"] = (Float64MultiArray, [(4_000_000_000, arr)])
+    return out
+
+
+def write_samples(path: Path, metadata=None) -> dict:
+    samples = sample_messages()
+    with McapLog(path, metadata=metadata) as log:
+        for topic, (msg_type, _) in samples.items():
+            log.add_channel(topic, msg_type)
+        for topic, (_, items) in samples.items():
+            for t_ns, msg in items:
+                log.write(topic, msg, log_time_ns=t_ns)
+    return samples
+
+
+def check_same(original, decoded) -> None:
+    """Compare a ROS message with a decoded one (rosbags dataclass or mcap-ros2 namespace), field by field."""
+    if hasattr(original, "get_fields_and_field_types"):
+        for name in original.get_fields_and_field_types():
+            check_same(getattr(original, name), getattr(decoded, name))
+    elif isinstance(original, (list, tuple)):
+        assert len(original) == len(decoded)
+        for a, b in zip(original, decoded, strict=True):
+            check_same(a, b)
+    elif isinstance(original, (array.array, np.ndarray)):
+        if isinstance(decoded, (bytes, bytearray, memoryview)):
+            decoded = np.frombuffer(decoded, np.uint8)
+        np.testing.assert_array_equal(np.asarray(original), np.asarray(decoded))
+    elif isinstance(original, bytes):  # a .msg `byte` field: bytes of length 1 in rclpy, an int elsewhere
+        assert decoded in (original, original[0])
+    else:
+        assert original == decoded, (original, decoded)
+
+
+# --- message definitions (pure) ---
+
+def test_msg_dependencies_handles_msg_syntax():
+    text = textwrap.dedent("""\
+        # comment with a Type word and pkg/Fake inside
+        uint8 LEVEL_OK=0        # constant
+        string NAME="a # not a comment"
+        std_msgs/Header header
+        PointField[] fields     # same package
+        geometry_msgs/msg/Point[3] corners
+        Other[<=4] bounded
+        string<=10 label
+        string<=5[<=3] labels
+        int32[] values
+        float64 gain 1.5        # default value
+          wstring   spaced
+    """)
+    assert msg_dependencies(text, "sensor_msgs") == {
+        "std_msgs/msg/Header", "sensor_msgs/msg/PointField", "geometry_msgs/msg/Point", "sensor_msgs/msg/Other"}
+    with pytest.raises(ValueError, match="line 1 .*'int32\\[x\\]'"):
+        msg_dependencies("int32[x] bad", "p")
+
+
+def test_ros2msg_definition_concatenates_like_rosbag2():
+    files = {  # a diamond: B and C both use D; D must appear once, after the first user in sorted order
+        "p/msg/A": "p/C c\nB b\n",
+        "p/msg/B": "D d\nfloat64 x\n",
+        "p/msg/C": "q/D d\n",
+        "p/msg/D": "int8 v",
+        "q/msg/D": "# q's own D\nint8 w\n",
+    }
+    text = ros2msg_definition("p/A", read_msg=files.__getitem__)
+    sep = "=" * 80
+    assert text == (
+        "p/C c\nB b\n"
+        f"\n{sep}\nMSG: p/msg/B\nD d\nfloat64 x\n"
+        f"\n{sep}\nMSG: p/msg/D\nint8 v"
+        f"\n{sep}\nMSG: p/msg/C\nq/D d\n"
+        f"\n{sep}\nMSG: q/msg/D\n# q's own D\nint8 w\n"
+    )
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize(("type_name", "expected"), [
+    ("sensor_msgs/msg/PointCloud2", ["sensor_msgs/msg/PointField", "std_msgs/msg/Header", "builtin_interfaces/msg/Time"]),
+    ("geometry_msgs/msg/PoseStamped", ["geometry_msgs/msg/Pose", "geometry_msgs/msg/Point",
+                                       "geometry_msgs/msg/Quaternion", "std_msgs/msg/Header",
+                                       "builtin_interfaces/msg/Time"]),
+    ("diagnostic_msgs/msg/DiagnosticArray", ["diagnostic_msgs/msg/DiagnosticStatus", "diagnostic_msgs/msg/KeyValue",
+                                             "std_msgs/msg/Header", "builtin_interfaces/msg/Time"]),
+    ("std_msgs/msg/Float64MultiArray", ["std_msgs/msg/MultiArrayLayout", "std_msgs/msg/MultiArrayDimension"]),
+    ("std_msgs/msg/Float64", []),
+])
+def test_ros2msg_definition_of_installed_types(rclpy_module, type_name, expected):
+    parts = sections(ros2msg_definition(type_name))
+    assert [name for name, _ in parts] == ["", *expected]
+    for name, body in parts:  # every definition verbatim from its .msg file, comments included
+        assert body == share_msg(name or type_name)
+
+
+# --- round trip through three independent readers ---
+
+@pytest.mark.ros
+def test_round_trip_three_readers_layout_and_metadata(rclpy_module, tmp_path):
+    from mcap_ros2.decoder import DecoderFactory
+    from rclpy.serialization import deserialize_message
+    from rosbags.highlevel import AnyReader
+
+    path = tmp_path / "run.mcap"
+    config = {"orbit_altitude_m": "400000.0", "num_elements": "10", "current_A": "1.0"}
+    samples = write_samples(path, metadata={"edt_config": config})
+    expected = {topic: items for topic, (_, items) in samples.items()}
+    types = {topic: msg_type for topic, (msg_type, _) in samples.items()}
+
+    # (a) rosbags, no typestore: message classes are generated from the embedded ros2msg schemas
+    got: dict[str, list] = {}
+    with AnyReader([path]) as reader:
+        assert {c.topic: c.msgtype for c in reader.connections} == {
+            t: f"{m.__module__.split('.')[0]}/msg/{m.__name__}" for t, m in types.items()}
+        for conn, t_ns, raw in reader.messages():
+            got.setdefault(conn.topic, []).append((t_ns, reader.deserialize(raw, conn.msgtype)))
+    assert got.keys() == expected.keys()
+    for topic, items in expected.items():
+        assert [t for t, _ in got[topic]] == [t for t, _ in items]  # log time = the sim time given
+        for (_, msg), (_, dec) in zip(items, got[topic], strict=True):
+            check_same(msg, dec)
+    # the point cloud's bytes are the structured array's: x at orbital radius survives exactly
+    cloud = got["/edt/tether"][0][1]
+    pts = np.frombuffer(cloud.data.tobytes(), dtype=CLOUD_DTYPE)
+    np.testing.assert_array_equal(pts, cloud_points(33))
+    assert [f.name for f in cloud.fields] == list(CLOUD_FIELDS) and {f.datatype for f in cloud.fields} == {8}
+    assert read_log(path).keys() == expected.keys()
+
+    # (b) mcap-ros2-support (its DecoderFactory: mcap_ros2.reader.read_ros2_messages is deprecated in 0.6
+    # and warns on import), decoding from the embedded schema: values, times, sequence numbers from 1
+    seqs: dict[str, list[int]] = {}
+    with open(path, "rb") as f:
+        decoded = make_reader(f, decoder_factories=[DecoderFactory()])
+        for _, channel, message, ros_msg in decoded.iter_decoded_messages(log_time_order=False):
+            topic = channel.topic
+            seqs.setdefault(topic, []).append(message.sequence)
+            t_ns, msg = expected[topic][len(seqs[topic]) - 1]
+            assert (message.log_time, message.publish_time) == (t_ns, t_ns)
+            check_same(msg, ros_msg)
+    assert seqs == {topic: list(range(1, len(items) + 1)) for topic, items in expected.items()}
+
+    # (c) rclpy's own deserialiser, and the file layout through mcap's reader
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        assert reader.get_header().profile == "ros2"
+        for schema, channel, message in reader.iter_messages(log_time_order=False):
+            msg_type = types[channel.topic]
+            assert schema.encoding == "ros2msg" and channel.message_encoding == "cdr"
+            assert schema.name == f"{msg_type.__module__.split('.')[0]}/msg/{msg_type.__name__}"
+            assert schema.data.decode() == ros2msg_definition(schema.name)
+            assert channel.metadata["topic_type_hash"].startswith("RIHS01_")
+            assert deserialize_message(message.data, msg_type) == expected[channel.topic][message.sequence - 1][1]
+        summary = reader.get_summary()
+        metadata = [(m.name, m.metadata) for m in reader.iter_metadata()]
+    assert metadata == [("edt_config", config)]
+    assert summary.statistics.message_count == sum(len(v) for v in expected.values())
+    assert summary.statistics.channel_message_counts == {
+        cid: len(expected[ch.topic]) for cid, ch in summary.channels.items()}
+    assert summary.chunk_indexes, "the file must be chunked"
+    assert {ci.compression for ci in summary.chunk_indexes} == {"zstd"}
+    assert all(ci.message_index_length > 0 for ci in summary.chunk_indexes)
+    chunks = summary.chunk_indexes
+    assert sum(ci.compressed_size for ci in chunks) < sum(ci.uncompressed_size for ci in chunks)
+
+
+@pytest.mark.ros
+def test_channels_schemas_and_qos(rclpy_module, tmp_path):
+    from rclpy.qos import QoSProfile, qos_profile_sensor_data
+    from rosbags.highlevel import AnyReader
+    from sensor_msgs.msg import PointCloud2
+    from std_msgs.msg import Float64
+
+    from edt_ros.mcap_log import qos_profiles_yaml
+
+    path = tmp_path / "run.mcap"
+    with McapLog(path) as log:
+        qos = qos_profiles_yaml([qos_profile_sensor_data])
+        a = log.add_channel("/a", Float64, qos)
+        assert log.add_channel("/a", Float64) == a
+        b = log.add_channel("/b", Float64, qos_profiles_yaml([QoSProfile(depth=10)]))
+        assert b != a
+        with pytest.raises(ValueError, match="'/a' is already logged as std_msgs/msg/Float64, not sensor_msgs"):
+            log.add_channel("/a", PointCloud2)
+        with pytest.raises(TypeError, match="rosidl message class"):
+            log.add_channel("/c", float)
+        log.write("/a", Float64(data=1.0), 5)
+        log.write("/b", Float64(data=2.0), 6)
+        assert log.message_counts == {"/a": 1, "/b": 1}
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    assert len(summary.schemas) == 1  # one schema per type, shared by both topics
+    with AnyReader([path]) as reader:
+        qos_by_topic = {c.topic: c.ext.offered_qos_profiles for c in reader.connections}
+    (sensor,), (default,) = qos_by_topic["/a"], qos_by_topic["/b"]
+    assert (sensor.reliability.name, sensor.history.name, sensor.depth) == ("BEST_EFFORT", "KEEP_LAST", 5)
+    assert (default.reliability.name, default.durability.name, default.depth) == ("RELIABLE", "VOLATILE", 10)
+
+
+@pytest.mark.ros
+def test_write_checks_its_arguments(rclpy_module, tmp_path):
+    from std_msgs.msg import Float64, Int32
+
+    with McapLog(tmp_path / "run.mcap") as log:
+        log.add_channel("/a", Float64)
+        with pytest.raises(ValueError, match="'/nope' has no channel"):
+            log.write("/nope", Float64(), 0)
+        with pytest.raises(TypeError, match="logs std_msgs/msg/Float64, got Int32"):
+            log.write("/a", Int32(), 0)
+        with pytest.raises(ValueError, match="`log_time_ns` must be in"):
+            log.write("/a", Float64(), -1)
+        with pytest.raises(TypeError):
+            log.write("/a", Float64(), 1.5)  # a float time would silently lose nanoseconds
+        log.write("/a", Float64(), np.int64(7))
+    assert [t for t, _ in read_log(tmp_path / "run.mcap")["/a"]] == [7]
+
+
+@pytest.mark.ros
+def test_lz4_or_none_when_zstd_is_missing(rclpy_module, tmp_path, monkeypatch, caplog):
+    import mcap.writer
+    from std_msgs.msg import Float64
+
+    monkeypatch.setattr(mcap.writer, "zstandard", None)
+    with McapLog(tmp_path / "lz4.mcap") as log:
+        log.add_channel("/a", Float64)
+        log.write("/a", Float64(data=3.0), 1)
+    assert log.compression == "lz4"
+    assert "zstd compression is not available" in caplog.text
+    monkeypatch.setattr(mcap.writer, "lz4", None)
+    with McapLog(tmp_path / "none.mcap") as log:
+        log.add_channel("/a", Float64)
+        log.write("/a", Float64(data=3.0), 1)
+    assert log.compression == "none"
+    for name, compression in (("lz4.mcap", "lz4"), ("none.mcap", "")):
+        with open(tmp_path / name, "rb") as f:
+            assert {ci.compression for ci in make_reader(f).get_summary().chunk_indexes} == {compression}
+        assert read_log(tmp_path / name)["/a"][0][1].data == 3.0
+    with pytest.raises(ValueError, match="`compression` must be one of"):
+        McapLog(tmp_path / "bad.mcap", compression="gzip")
+    assert not (tmp_path / "bad.mcap").exists()  # a failed constructor leaves no file behind
+
+
+# --- never overwrite ---
+
+def test_never_overwrites(tmp_path):
+    path = tmp_path / "run.mcap"
+    path.write_bytes(b"precious results")
+    before = os.stat(path)
+    with pytest.raises(FileExistsError) as err:
+        McapLog(path)
+    assert str(path) in str(err.value)
+    assert path.read_bytes() == b"precious results"
+    assert os.stat(path).st_mtime_ns == before.st_mtime_ns
+
+    src = tmp_path / "src.mcap"
+    McapLog(src).close()
+    with pytest.raises(FileExistsError) as err:
+        recover(src, path)
+    assert str(path) in str(err.value)
+    assert path.read_bytes() == b"precious results"
+
+
+# --- closing ---
+
+@pytest.mark.ros
+def test_close_is_idempotent_and_closed_log_refuses_writes(rclpy_module, tmp_path):
+    from std_msgs.msg import Float64
+
+    log = McapLog(tmp_path / "run.mcap")
+    log.add_channel("/a", Float64)
+    log.write("/a", Float64(data=1.0), 10)
+    log.close()
+    size = os.path.getsize(tmp_path / "run.mcap")
+    log.close()
+    assert log.closed and os.path.getsize(tmp_path / "run.mcap") == size
+    for call in (lambda: log.write("/a", Float64(), 11), lambda: log.add_channel("/b", Float64),
+                 lambda: log.add_metadata("x", {}), log.flush):
+        with pytest.raises(ValueError, match="closed McapLog"):
+            call()
+    assert len(read_log(tmp_path / "run.mcap")["/a"]) == 1
+
+
+@pytest.mark.ros
+def test_exception_inside_with_still_finishes_the_file(rclpy_module, tmp_path):
+    from std_msgs.msg import Float64
+
+    path = tmp_path / "run.mcap"
+    with pytest.raises(RuntimeError, match="integrator failed"), McapLog(path) as log:
+        log.add_channel("/a", Float64)
+        for k in range(3):
+            log.write("/a", Float64(data=float(k)), k)
+        raise RuntimeError("integrator failed")
+    assert log.closed
+    assert [m.data for _, m in read_log(path)["/a"]] == [0.0, 1.0, 2.0]
+
+
+# --- crash tolerance ---
+
+@pytest.mark.ros
+def test_flush_puts_every_message_on_disk_before_close(rclpy_module, tmp_path):
+    from std_msgs.msg import Float64
+
+    path = tmp_path / "run.mcap"
+    with McapLog(path, chunk_size=1 << 20) as log:  # chunks far larger than the data: only flush() ends them
+        log.add_channel("/a", Float64)
+        for k in range(10):
+            log.write("/a", Float64(data=float(k)), k)
+        assert os.path.getsize(path) < 200  # header and nothing else yet
+        log.flush()
+        log.write("/a", Float64(data=99.0), 99)  # stays in memory: not in what another reader sees
+        with open(path, "rb") as f:  # a second reader of the open file, as after a crash
+            seen, exc = [], None
+            try:
+                for _, _, message in NonSeekingReader(f).iter_messages(log_time_order=False):
+                    seen.append(message.log_time)
+            except McapError as e:
+                exc = e
+        assert seen == list(range(10)) and exc is not None  # ends in EndOfFile: no summary yet
+        log.flush()
+        log.flush()  # nothing open: writes nothing, does not fail
+    with open(path, "rb") as f:
+        assert len(make_reader(f).get_summary().chunk_indexes) == 2
+
+
+CHILD = textwrap.dedent("""\
+    import sys, time
+    from sensor_msgs.msg import PointCloud2
+    from std_msgs.msg import Float64
+    from edt_ros.mcap_log import McapLog
+    sys.path.insert(0, sys.argv[4])
+    from test_mcap_log import cloud_points, make_cloud
+
+    path, n, k = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+    log = McapLog(path, metadata={"run": {"kind": "crash test"}}, chunk_size=1 << 20)
+    log.add_channel("/edt/value", Float64)
+    log.add_channel("/edt/tether", PointCloud2)
+    flushed = 0
+    for i in range(n):
+        log.write("/edt/value", Float64(data=float(i)), log_time_ns=i * 1_000_000)
+        if i % 10 == 0:
+            log.write("/edt/tether", make_cloud(cloud_points(33, seed=i)), log_time_ns=i * 1_000_000)
+        if (i + 1) % k == 0:
+            log.flush()
+            flushed = i + 1
+    print("READY", flushed, flush=True)
+    time.sleep(600)
+""")
+
+
+def child_env(tmp_path: Path) -> dict[str, str]:
+    env = os.environ.copy()
+    env.pop("_ROS_WHEELS_BOOTSTRAP_COMPLETE", None)  # let the child bootstrap the ROS wheels itself
+    env.pop("LD_LIBRARY_PATH", None)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "OFF"
+    env["ROS_LOG_DIR"] = str(tmp_path / "ros_log")
+    return env
+
+
+@pytest.mark.ros
+def test_sigkill_loses_only_unflushed_messages_and_recover_repairs(rclpy_module, tmp_path):
+    n, k = 537, 100  # 37 messages after the last flush(): in memory when the process dies
+    raw, fixed = tmp_path / "killed.mcap", tmp_path / "recovered.mcap"
+    proc = subprocess.Popen([sys.executable, "-c", CHILD, str(raw), str(n), str(k), str(Path(__file__).parent)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=child_env(tmp_path), cwd=REPO, text=True)
+    try:
+        deadline = time.monotonic() + 120.0
+        line = ""
+        while not line.startswith("READY") and time.monotonic() < deadline:
+            ready, _, _ = select.select([proc.stdout], [], [], 1.0)
+            if ready:
+                line = proc.stdout.readline()
+                if not line:  # the child exited before READY
+                    break
+        stderr = proc.stderr.read() if proc.poll() is not None else ""
+        assert line.startswith("READY"), f"child not ready: {line!r}; stderr: {stderr}"
+        flushed = int(line.split()[1])
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=30)
+        proc.stdout.close()
+        proc.stderr.close()
+    assert proc.returncode == -signal.SIGKILL
+    assert flushed == 500
+    values = list(range(flushed))
+    clouds = [i for i in values if i % 10 == 0]
+
+    # the raw file: mcap's sequential reader gets exactly the flushed messages, then hits the missing end
+    with open(raw, "rb") as f:
+        seen, exc = [], None
+        try:
+            for _, channel, message in NonSeekingReader(f).iter_messages(log_time_order=False):
+                seen.append((channel.topic, message.log_time))
+        except McapError as e:
+            exc = e
+    assert exc is not None, "a killed run's file has no footer"
+    assert [t // 1_000_000 for topic, t in seen if topic == "/edt/value"] == values
+    assert [t // 1_000_000 for topic, t in seen if topic == "/edt/tether"] == clouds
+
+    counts = recover(raw, fixed)
+    assert counts == {"/edt/value": len(values), "/edt/tether": len(clouds)}
+    log = read_log(fixed)  # rosbags AnyReader: needs the summary and footer recover() wrote
+    assert [(t, m.data) for t, m in log["/edt/value"]] == [(i * 1_000_000, float(i)) for i in values]
+    assert [t // 1_000_000 for t, _ in log["/edt/tether"]] == clouds
+    last = log["/edt/tether"][-1][1]
+    np.testing.assert_array_equal(np.frombuffer(last.data.tobytes(), CLOUD_DTYPE), cloud_points(33, seed=clouds[-1]))
+    with open(fixed, "rb") as f:
+        reader = make_reader(f)
+        metadata = {m.name: m.metadata for m in reader.iter_metadata()}
+        summary = reader.get_summary()
+        seqs = [m.sequence for _, ch, m in reader.iter_messages(topics=["/edt/value"])]
+    assert metadata["run"] == {"kind": "crash test"}
+    assert metadata["recovery"]["messages"] == str(len(values) + len(clouds))
+    assert metadata["recovery"]["reason"].startswith("end of file between records")
+    assert summary.statistics.message_count == len(values) + len(clouds)
+    assert seqs == [i + 1 for i in values]  # sequence numbers survive recovery
+
+
+@pytest.mark.ros
+def test_recover_keeps_exactly_the_complete_chunks_of_any_truncation(rclpy_module, tmp_path):
+    from std_msgs.msg import Float64
+
+    path = tmp_path / "full.mcap"
+    per_chunk, n_chunks = 7, 6
+    with McapLog(path, metadata={"run": {"a": "b"}}, chunk_size=1 << 20) as log:
+        log.add_channel("/a", Float64)
+        for i in range(per_chunk * n_chunks):
+            log.write("/a", Float64(data=float(i)), i)
+            if (i + 1) % per_chunk == 0:
+                log.flush()
+    with open(path, "rb") as f:
+        chunk_ends = sorted(ci.chunk_start_offset + ci.chunk_length for ci in make_reader(f).get_summary().chunk_indexes)
+    assert len(chunk_ends) == n_chunks
+    data = path.read_bytes()
+    header_end = 8 + 9 + int.from_bytes(data[9:17], "little")  # magic, then the header record
+    cuts = sorted({*range(header_end, len(data), 53), *(e + d for e in chunk_ends for d in (-1, 0, 1)), len(data)})
+    for cut in cuts:
+        src, dst = tmp_path / f"cut{cut}.mcap", tmp_path / f"fixed{cut}.mcap"
+        src.write_bytes(data[:cut])
+        counts = recover(src, dst)
+        expected = per_chunk * sum(end <= cut for end in chunk_ends)
+        assert counts == ({"/a": expected} if expected else {}), cut  # the channel is in the first chunk
+        assert [m.data for _, m in read_log(dst).get("/a", [])] == [float(i) for i in range(expected)], cut
+        src.unlink()
+        dst.unlink()
+
+    damaged = bytearray(data)
+    damaged[chunk_ends[2] - 10] ^= 0xFF  # inside the third chunk's compressed data: its CRC no longer matches
+    (tmp_path / "damaged.mcap").write_bytes(bytes(damaged))
+    assert recover(tmp_path / "damaged.mcap", tmp_path / "fixed.mcap") == {"/a": 2 * per_chunk}
+
+    (tmp_path / "junk.bin").write_bytes(b"not an mcap file at all")
+    with pytest.raises(ValueError, match="not an MCAP file"):
+        recover(tmp_path / "junk.bin", tmp_path / "junk.mcap")
+    assert not (tmp_path / "junk.mcap").exists()
