@@ -82,6 +82,7 @@ def node_overhead(quick: bool) -> None:
     """The ROS node (logging on, as fast as possible, 1 s steps) against the core alone, same steps."""
     try:
         import rclpy
+        from rclpy.executors import SingleThreadedExecutor
         from rclpy.parameter import Parameter
         from rclpy.signals import SignalHandlerOptions
 
@@ -101,10 +102,13 @@ def node_overhead(quick: bool) -> None:
             node = EDTSimNode(context=ctx, parameter_overrides=[
                 Parameter("discretization.num_elements", value=ne), Parameter("scenario.duration", value=duration),
                 Parameter("sim.log_path", value=f"{tmp}/bench.mcap"), Parameter("sim.progress_every", value=0.0)])
+            executor = SingleThreadedExecutor(context=ctx)
+            executor.add_node(node)
             start = time.perf_counter()
             while not node.done:
-                rclpy.spin_once(node, timeout_sec=0.0)
+                executor.spin_once(timeout_sec=0.0)
             node_wall = time.perf_counter() - start
+            executor.shutdown()
             node.close()
             size = Path(f"{tmp}/bench.mcap").stat().st_size
             node.destroy_node()

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import state as S
-from .frames import cross, quat_to_dcm
+from .frames import cross, quat_to_dcm, skew
 from .model import make_frames
 from .orbit import position_velocity_N
 from .tether.tension import tension
@@ -84,11 +84,11 @@ def snapshot(model, y: np.ndarray, s: np.ndarray | None = None) -> Snapshot:
     vel = tether.evaluate(s, y[lay.q_dot])
     r_E = pos[0:3].copy()
     r_E[2] += s
-    rdot_E = vel[0:3] + np.cross(fr.omega_EN, r_E, axis=0)  # inertial derivative, in F_E
+    rdot_E = vel[0:3] + skew(fr.omega_EN) @ r_E  # inertial derivative, in F_E
     T1, T2, T3, strain = tension(model.EA, model.c, pos[3], pos[4], pos[5], vel[3], vel[4], vel[5],
                                  cfg.tether.slack)
-    tau = np.stack([pos[3], pos[4], 1.0 + pos[5]])
-    T_signed = np.sign(np.sum(np.stack([T1, T2, T3]) * tau, axis=0)) * np.sqrt(T1**2 + T2**2 + T3**2)
+    along = T1 * pos[3] + T2 * pos[4] + T3 * (1.0 + pos[5])  # T . r': negative in compression
+    T_signed = np.copysign(np.sqrt(T1**2 + T2**2 + T3**2), along)
 
     r_L = model.L + float(tether.tip @ y[lay.q])
     r_L_dot = float(tether.tip @ y[lay.q_dot])

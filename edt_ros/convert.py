@@ -27,6 +27,8 @@ FRAME_TETHER = "edt_tether"
 #: Per-point fields of ``~/tether/points`` (all FLOAT64).
 CLOUD_FIELDS = ("x", "y", "z", "s", "u", "v", "w", "tension", "strain")
 _CLOUD_DTYPE = np.dtype([(name, "<f8") for name in CLOUD_FIELDS])
+_POINT_FIELDS = [PointField(name=name, offset=8 * k, datatype=PointField.FLOAT64, count=1)
+                 for k, name in enumerate(CLOUD_FIELDS)]
 
 
 def stamp(t: float) -> Time:
@@ -87,8 +89,7 @@ def tether_cloud(t: float, points_rel_N: np.ndarray, s: np.ndarray, displacement
     msg = PointCloud2(
         header=header(t, FRAME_TETHER), height=1, width=n, is_bigendian=False,
         point_step=_CLOUD_DTYPE.itemsize, row_step=_CLOUD_DTYPE.itemsize * n, is_dense=True,
-        fields=[PointField(name=name, offset=8 * k, datatype=PointField.FLOAT64, count=1)
-                for k, name in enumerate(CLOUD_FIELDS)],
+        fields=_POINT_FIELDS,
     )
     msg.data = buf
     return msg

@@ -478,6 +478,20 @@ class McapLog:
             self._writer.add_message(channel_id, log_time_ns, data, publish_time_ns, sequence)
             self._sequence[channel_id] = sequence
 
+    def write_serialized(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None) -> None:
+        """Log an already CDR-serialized message (what a publisher sent), skipping a second serialization."""
+        log_time_ns = _check_time("log_time_ns", log_time_ns)
+        publish_time_ns = log_time_ns if publish_time_ns is None else _check_time("publish_time_ns", publish_time_ns)
+        with self._lock:
+            self._check_open("write")
+            try:
+                channel_id, _ = self._channels[topic]
+            except KeyError:
+                raise ValueError(f"topic {topic!r} has no channel; call add_channel first") from None
+            sequence = self._sequence[channel_id] + 1
+            self._writer.add_message(channel_id, log_time_ns, data, publish_time_ns, sequence)
+            self._sequence[channel_id] = sequence
+
     def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
         """Write an MCAP Metadata record ``name`` with string keys and values (written at once)."""
         data = _check_str_map(name, data)

@@ -24,6 +24,7 @@ from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValu
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64
@@ -197,9 +198,10 @@ class EDTSimNode(Node):
     # ---------------------------------------------------------------- outputs
     def _send(self, key: str, msg, t: float) -> None:
         pub = self.pub[key]
-        pub.publish(msg)
+        data = serialize_message(msg)  # once, for the wire and for the log
+        pub.publish(data)
         if self.log is not None:
-            self.log.write(pub.topic_name, msg, C.time_ns(t))
+            self.log.write_serialized(pub.topic_name, data, C.time_ns(t))
 
     def _publish(self, t: float) -> None:
         y, model = self.sim.y, self.sim.model
