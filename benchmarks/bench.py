@@ -95,13 +95,14 @@ def node_overhead(quick: bool) -> None:
 
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "OFF")
     duration = 300.0 if quick else 1800.0
-    for ne in (10, 32):
+    for ne, every in ((2, 1), (10, 1), (32, 1), (32, 2), (32, 4)):  # the first run only loads compiled code
         ctx = rclpy.Context()
         rclpy.init(context=ctx, signal_handler_options=SignalHandlerOptions.NO)
         with tempfile.TemporaryDirectory() as tmp:
             node = EDTSimNode(context=ctx, parameter_overrides=[
                 Parameter("discretization.num_elements", value=ne), Parameter("scenario.duration", value=duration),
-                Parameter("sim.log_path", value=f"{tmp}/bench.mcap"), Parameter("sim.progress_every", value=0.0)])
+                Parameter("sim.log_path", value=f"{tmp}/bench.mcap"), Parameter("sim.progress_every", value=0.0),
+                Parameter("sim.publish_every", value=every)])
             executor = SingleThreadedExecutor(context=ctx)
             executor.add_node(node)
             start = time.perf_counter()
@@ -119,7 +120,9 @@ def node_overhead(quick: bool) -> None:
         for k in range(1, int(duration) + 1):
             sim.advance(float(k))
         core_wall = time.perf_counter() - start
-        row("node, logging on, as fast as possible", f"N_e={ne}, {duration:.0f} s", node_wall, None,
+        if ne == 2:
+            continue
+        row(f"node, logging on, max speed, outputs every {every} s", f"N_e={ne}, {duration:.0f} s", node_wall, None,
             f"real-time factor {duration / node_wall:.0f}x, log {size / 1e6:.1f} MB")
         row("core alone, same 1 s steps", f"N_e={ne}, {duration:.0f} s", core_wall, node_wall / core_wall,
             f"node overhead {(node_wall - core_wall) / node_wall:.0%} of node wall time")

@@ -361,7 +361,7 @@ class McapLog:
             raise ValueError(f"`chunk_size` must be positive, got {chunk_size}")
         records = {name: _check_str_map(name, data) for name, data in (metadata or {}).items()}
         self.path = os.fspath(path)
-        self._lock = threading.Lock()
+        self._lock = threading.RLock()  # write() calls write_serialized() under the lock
         self._closed = True  # until the file is started, so close() from a failed __init__ is a no-op
         self._raw = _create_exclusive(self.path)
         try:
@@ -463,20 +463,13 @@ class McapLog:
         TypeError
             ``msg`` is not of the topic's message class.
         """
-        log_time_ns = _check_time("log_time_ns", log_time_ns)
-        publish_time_ns = log_time_ns if publish_time_ns is None else _check_time("publish_time_ns", publish_time_ns)
         with self._lock:
             self._check_open("write")
-            try:
-                channel_id, msg_type = self._channels[topic]
-            except KeyError:
-                raise ValueError(f"topic {topic!r} has no channel; call add_channel first") from None
-            if type(msg) is not msg_type:
+            msg_type = self._channels.get(topic, (None, None))[1]
+            if msg_type is not None and type(msg) is not msg_type:
                 raise TypeError(f"topic {topic!r} logs {_type_name(msg_type)}, got {type(msg).__name__}")
-            data = self._serialize(msg)
-            sequence = self._sequence[channel_id] + 1
-            self._writer.add_message(channel_id, log_time_ns, data, publish_time_ns, sequence)
-            self._sequence[channel_id] = sequence
+            data = self._serialize(msg) if msg_type is not None else b""
+            self.write_serialized(topic, data, log_time_ns, publish_time_ns)
 
     def write_serialized(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None) -> None:
         """Log an already CDR-serialized message (what a publisher sent), skipping a second serialization."""

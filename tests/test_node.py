@@ -159,7 +159,8 @@ def test_runtime_parameter_changes_are_validated(ros):
     res = node.set_parameters([Parameter("discretization.num_elements", value=8)])[0]
     assert not res.successful and "fixed while the node runs" in res.reason
     res = node.set_parameters([Parameter("sim.current_limit", value=-1.0)])[0]
-    assert not res.successful and "sim.current_limit" in res.reason and "range" in res.reason  # rclpy checks the descriptor range
+    # rclpy checks the descriptor range first
+    assert not res.successful and "sim.current_limit" in res.reason and "range" in res.reason
     res = node.set_parameters([Parameter("sim.safe_current", value=50.0)])[0]  # in range, but above current_limit
     assert not res.successful and "sim.safe_current" in res.reason and "current_limit" in res.reason
     res = node.set_parameters([Parameter("sim.real_time_factor", value=50.0)])[0]

@@ -94,20 +94,21 @@ def test_commands_in_state_out_across_processes(tmp_path):
     assert node.returncode == 0, err
 
 
-def test_bad_parameter_file_fails_with_the_key_and_range(tmp_path):
+def run_with_params_file(tmp_path, text: str) -> subprocess.CompletedProcess:
     bad = tmp_path / "bad.yaml"
-    bad.write_text("edt_sim:\n  ros__parameters:\n    discretization:\n      num_elements: 0\n")
-    proc = subprocess.run([str(BIN / "edt-sim"), "--ros-args", "--params-file", str(bad), "-p", "sim.log:=false"],
+    bad.write_text(text)
+    return subprocess.run([str(BIN / "edt-sim"), "--ros-args", "--params-file", str(bad), "-p", "sim.log:=false"],
                           env=ros_env(tmp_path), capture_output=True, text=True, timeout=120)
+
+
+def test_bad_parameter_file_fails_with_the_key_and_range(tmp_path):
+    proc = run_with_params_file(tmp_path, "edt_sim:\n  ros__parameters:\n    discretization:\n      num_elements: 0\n")
     assert proc.returncode == 2
-    assert "discretization.num_elements" in proc.stderr and "1" in proc.stderr
+    assert "discretization.num_elements" in proc.stderr and "Min: 1" in proc.stderr
 
 
 def test_wrong_parameter_type_fails_cleanly(tmp_path):
-    bad = tmp_path / "bad.yaml"
-    bad.write_text("edt_sim:\n  ros__parameters:\n    tether:\n      length: fast\n")
-    proc = subprocess.run([str(BIN / "edt-sim"), "--ros-args", "--params-file", str(bad), "-p", "sim.log:=false"],
-                          env=ros_env(tmp_path), capture_output=True, text=True, timeout=120)
+    proc = run_with_params_file(tmp_path, "edt_sim:\n  ros__parameters:\n    tether:\n      length: fast\n")
     assert proc.returncode == 2
-    assert "tether.length" in proc.stderr
+    assert "tether.length" in proc.stderr and "must be a number" in proc.stderr
     assert "Traceback" not in proc.stderr
