@@ -107,7 +107,7 @@ def total_energy(model, y: np.ndarray) -> dict:
     """Total mechanical energy and its parts (J).
 
     Kinetic (translation of A and B, rotation of A and B, tether), elastic
-    ``EA/2 int eps^2 ds`` and gravitational: point masses plus MacCullagh's
+    ``EA/2 int eps^2 ds`` (``max(eps, 0)`` for a slack tether) and gravitational: point masses plus MacCullagh's
     term ``-(mu / 2 r^3)(tr I - 3 r.I.r / r^2)`` for each body, whose torque
     is the first-order gravity-gradient torque of eqs. (3)-(4). The tether
     integrals use the model's quadrature points (exact for the FEM fields
@@ -133,7 +133,9 @@ def total_energy(model, y: np.ndarray) -> dict:
         "rotation_A": 0.5 * float(wA @ (IA * wA)),
         "rotation_B": 0.5 * float(wB @ (IB * wB)),
         "kinetic_tether": 0.5 * model.rho * float(np.sum(W * np.sum(snap.V_T_N**2, axis=0))),
-        "elastic": 0.5 * model.EA * float(np.sum(W * snap.strain**2)),
+        # a slack tether stores no energy in compression (its potential is EA/2 max(eps, 0)^2)
+        "elastic": 0.5 * model.EA * float(np.sum(W * (np.maximum(snap.strain, 0.0) if cfg.tether.slack
+                                                      else snap.strain) ** 2)),
         "gravity_A": -mu * mA / float(np.linalg.norm(snap.r_A_N))
         + maccullagh(IA, quat_to_dcm(y[S.QUAT_A]), snap.r_A_N),
         "gravity_B": -mu * mB / float(np.linalg.norm(snap.r_B_N))
