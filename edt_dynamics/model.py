@@ -34,8 +34,6 @@ from .parameters import SimulationConfig
 from .tether import fem
 from .tether.discretisation import TetherDiscretisation
 
-E3 = np.array([0.0, 0.0, 1.0])
-
 #: Tether discretisations by name (``discretization.method``).
 DISCRETISATIONS = {
     "fem": lambda cfg: fem.build_fem(
@@ -120,17 +118,9 @@ class EDTModel:
             self.opts.orbital_frame == "osculating",
         )
         self.s_quad = self.tether.s
-        self._ends = self.tether.end_slopes.reshape(6, -1)
         self._no_forcing = np.zeros((3, 1))
         self._zero3 = np.zeros(3)
-        d = self.tether
-        self._disc = (
-            d.n_q, np.ascontiguousarray(self._ends), np.ascontiguousarray(d.tip), d.tip_row,
-            d._basis.indptr, d._basis.indices, d._basis.data,
-            d._basis_T.indptr, d._basis_T.indices, d._basis_T.data,
-            np.ascontiguousarray(d.s), np.ascontiguousarray(d.weights),
-        )
-        self._mass = (d._mass.indptr, d._mass.indices, d._mass.data)
+        self._disc, self._mass = self.tether.kernel_arrays()
         self._prm = (self.L, self.EA, self.c, self.rho, tp.slack) + self._body_args
         self._dip = (self.dipole.mu_M, self.dipole.u_ECEF, self.dipole.rotation_rate,
                      self.dipole.greenwich_angle, self._current)

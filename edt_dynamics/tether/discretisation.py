@@ -153,6 +153,15 @@ class TetherDiscretisation:
         x, z = csr_matvec2(b.indptr, b.indices, b.data, q, q_dot)
         return x.reshape(6, self.n_points), z.reshape(6, self.n_points)
 
+    def kernel_arrays(self) -> tuple:
+        """What the compiled residual needs: ``(n_q, end_slopes (6, n_q), tip, tip_row, basis CSR,
+        basis^T CSR, s, weights)`` (see :func:`edt_dynamics.kernels.equations`), and the mass CSR."""
+        b, bt, m = self._basis, self._basis_T, self._mass
+        disc = (self.n_q, np.ascontiguousarray(self.end_slopes.reshape(6, -1)), np.ascontiguousarray(self.tip),
+                self.tip_row, b.indptr, b.indices, b.data, bt.indptr, bt.indices, bt.data,
+                np.ascontiguousarray(self.s), np.ascontiguousarray(self.weights))
+        return disc, (m.indptr, m.indices, m.data)
+
     def mass_times(self, x: np.ndarray) -> np.ndarray:
         """``mass @ x``."""
         return self._mass @ x
