@@ -34,6 +34,7 @@ from edt_dynamics import state as S
 from edt_dynamics.config import dump_config
 from edt_dynamics.diagnostics import snapshot
 from edt_dynamics.integrate import IntegrationError
+from edt_dynamics.mms import ManufacturedForcing, fem_solution
 from edt_dynamics.parameters import ParameterError
 from edt_dynamics.simulation import Simulation
 
@@ -61,8 +62,12 @@ class EDTSimNode(Node):
             raise ParameterError(name, f": {str(err).removesuffix(': ' + name)}") from None
         values = {name: self.get_parameter(name).value for name, _, _ in declarations()}
         self.config, self.settings = split(values)
+        if self.settings.mms != "none" and self.config.tether.slack:
+            # the manufactured forcing is built on eq. (20) as written
+            self.get_logger().warning("MMS mode: tether.slack set to false (the paper's tension law)")
+            self.config = self.config.replace(tether={"slack": False})
         self.log = self._open_log() if self.settings.log else None  # before the model: fail early on a bad path
-        self.sim = Simulation(self.config)
+        self.sim = self._new_simulation()
         self.commanded = self.config.scenario.current
         self.counters = dict(rejected=0, clamped=0, received=0, timeouts=0)
         self.last_error = ""
@@ -107,6 +112,13 @@ class EDTSimNode(Node):
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_service(SetBool, "~/pause", self._on_pause)
 
+    def _new_simulation(self) -> Simulation:
+        """The physical problem, or the manufactured one in MMS mode (sim.mms)."""
+        if self.settings.mms == "fem":
+            solution = fem_solution(self.config)
+            return Simulation(self.config, forcing=ManufacturedForcing(solution), y0=solution.initial_state)
+        return Simulation(self.config)
+
     def _cloud_points(self) -> np.ndarray:
         n = self.settings.tether_points or self.config.discretization.num_elements + 1
         return np.linspace(0.0, self.config.tether.length, n)
@@ -121,6 +133,7 @@ class EDTSimNode(Node):
             "edt_sim": {"version": __version__, "node": self.get_fully_qualified_name()},
             "config": {"yaml": dump_config(self.config)},
             "node_settings": {k: str(v) for k, v in vars(self.settings).items()},
+            "mms": {"solution": self.settings.mms},
         })
         self.log_path = str(path)
         return log
@@ -148,9 +161,10 @@ class EDTSimNode(Node):
     def _step(self) -> bool:
         """Advance one step and publish; False when the run ended or failed."""
         duration = self.config.scenario.duration
-        t_next = self.sim.t + self.settings.step
-        if duration > 0:
-            t_next = min(t_next, duration)
+        # tick times are multiples of the step from the last reset (no drift from summing steps)
+        t_next = (round(self.sim.t / self.settings.step) + 1) * self.settings.step
+        if duration > 0 and t_next > duration - 1e-9 * self.settings.step:
+            t_next = duration
         try:
             self._apply_current(self.sim.t)
             self.sim.advance(t_next)
@@ -259,7 +273,7 @@ class EDTSimNode(Node):
             self.get_logger().info("current commands resumed")
 
     def _on_reset(self, request, response):
-        self.sim = Simulation(self.config)
+        self.sim = self._new_simulation()
         self.commanded = self.config.scenario.current
         self._last_cmd_t, self._timed_out, self.last_error = 0.0, False, ""
         self.done = False  # the pause state is kept: reset while paused stays paused at t = 0

@@ -43,6 +43,11 @@ class NodeParameters(Validated):
     log: bool = param(True, doc="Write an MCAP log of every topic published and every command received")
     log_path: str = param("", doc="MCAP file; empty = results/edt_sim_<UTC time>.mcap. Never overwritten")
     progress_every: float = param(0.1, ge=0.0, le=1.0, doc="Log progress every this fraction of the duration; 0 = off")
+    mms: str = param(
+        "none", choices=("none", "fem"),
+        doc="fem: run the FEM manufactured-solution problem (paper eqs. 74-78) instead of the physical one; "
+        "the log then carries what edt-analyze needs to score it",
+    )
 
     def _check_consistency(self) -> None:
         if abs(self.safe_current) > self.current_limit:

@@ -84,6 +84,34 @@ class LevelResult:
     work: dict = field(default_factory=dict)
 
 
+def rms_errors(solution, times: np.ndarray, s: np.ndarray, displacements: np.ndarray) -> dict:
+    """Error (69): RMS of u, v, w against the manufactured fields over all points and times.
+
+    The one definition of the error, used by the in-process study and by the
+    offline scoring of logged runs.
+
+    Parameters
+    ----------
+    solution : ManufacturedSolution
+    times : (n_t,) array
+        Sample times (s).
+    s : (n_s,) array
+        Arc-length points (m).
+    displacements : (n_t, 3, n_s) array
+        Numerical u, v, w at those times and points (m).
+
+    Returns
+    -------
+    dict
+        ``{"u": rms, "v": rms, "w": rms}`` (m).
+    """
+    sq = np.zeros(3)
+    for k, tk in enumerate(times):
+        sq += np.sum((displacements[k] - solution.displacements(tk, s)) ** 2, axis=1)
+    rms = np.sqrt(sq / (s.size * len(times)))
+    return dict(zip(COMPONENTS, rms.tolist(), strict=True))
+
+
 def run_level(config: SimulationConfig, grid: ErrorGrid = ErrorGrid()) -> LevelResult:
     """Run one manufactured-solution problem and score it on ``grid``."""
     solution = fem_solution(config)
@@ -94,19 +122,16 @@ def run_level(config: SimulationConfig, grid: ErrorGrid = ErrorGrid()) -> LevelR
     wall = time.perf_counter() - start
     lay, tether = sim.model.layout, sim.model.tether
     s = grid.s(config.tether.length)
-    sq = np.zeros(3)
+    numeric = np.array([tether.evaluate(s, yk[lay.q])[0:3] for yk in traj.y])
     lib = np.zeros(2)
     for k, tk in enumerate(traj.t):
-        numeric = tether.evaluate(s, traj.y[k, lay.q])[0:3]
-        sq += np.sum((numeric - solution.displacements(tk, s)) ** 2, axis=1)
         exact_lib, _, _ = solution.libration(tk)
         lib = np.maximum(lib, np.abs(traj.y[k, 20:22] - exact_lib[0:2]))
-    rms = np.sqrt(sq / (s.size * traj.t.size))
     work = dict(traj.work)
     work["wall_s"] = wall
     return LevelResult(
         num_elements=config.discretization.num_elements,
-        error=dict(zip(COMPONENTS, rms.tolist(), strict=True)),
+        error=rms_errors(solution, traj.t, s, numeric),
         libration_error=dict(alpha=float(lib[0]), beta=float(lib[1])),
         work=work,
     )

@@ -1,0 +1,56 @@
+"""MMS runs of the node scored from their logs alone agree with the in-process study."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.ros
+
+ROOT = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+
+
+def mms_log(tmp_path: Path, num_elements: int) -> Path:
+    log = tmp_path / f"mms_{num_elements}.mcap"
+    env = dict(os.environ, ROS_LOG_DIR=str(tmp_path / "roslog"))
+    env.pop("_ROS_WHEELS_BOOTSTRAP_COMPLETE", None)
+    proc = subprocess.run(
+        [str(BIN / "edt-sim"), "--ros-args", "--params-file", str(ROOT / "config" / "mms_fem.yaml"),
+         "-p", f"discretization.num_elements:={num_elements}", "-p", f"sim.log_path:={log}"],
+        env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    return log
+
+
+def test_log_scores_match_the_in_process_study(tmp_path, rclpy_module):
+    from edt_dynamics.mms.study import fem_study
+    from edt_ros.mms_score import convergence_from_logs, score_log
+
+    logs = [mms_log(tmp_path, n) for n in (2, 4)]
+    first = score_log(logs[0])
+    assert first["samples"] == 64 and first["points"] == 201  # the study's grid
+    from_logs = convergence_from_logs(logs)
+    in_process = fem_study([2, 4])
+    assert from_logs["elements"] == in_process["elements"] == [2, 4]
+    for c in "uvw":
+        for a, b in zip(from_logs[c]["error"], in_process[c]["error"], strict=True):
+            assert a == pytest.approx(b, rel=0.01)
+        assert from_logs[c]["order"][1] == pytest.approx(in_process[c]["order"][1], abs=0.01)
+
+
+def test_a_physical_log_is_not_scored(tmp_path, rclpy_module):
+    from edt_ros.mms_score import score_log
+
+    log = tmp_path / "phys.mcap"
+    env = dict(os.environ, ROS_LOG_DIR=str(tmp_path / "roslog"))
+    env.pop("_ROS_WHEELS_BOOTSTRAP_COMPLETE", None)
+    subprocess.run([str(BIN / "edt-sim"), "--ros-args", "-p", "scenario.duration:=3.0",
+                    "-p", "discretization.num_elements:=2", "-p", f"sim.log_path:={log}"],
+                   env=env, capture_output=True, timeout=300, check=True)
+    with pytest.raises(ValueError, match="not a manufactured-solution run"):
+        score_log(log)
