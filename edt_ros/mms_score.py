@@ -79,13 +79,20 @@ def score_log(path: str | Path) -> dict:
 
 def convergence_from_logs(paths: list[str | Path]) -> dict:
     """The refinement table of several MMS logs (sorted by N_e), in the layout of ``edt-mms fem``."""
-    scores = sorted((score_log(p) for p in paths), key=lambda r: r["num_elements"])
+    scored = sorted(((score_log(p), str(p)) for p in paths), key=lambda r: r[0]["num_elements"])
+    scores = [r for r, _ in scored]
     elements = [r["num_elements"] for r in scores]
-    out: dict = {"elements": elements, "logs": [str(p) for p in paths]}
+    if len(set(elements)) != len(elements):
+        raise ValueError(f"two logs have the same number of elements: {elements}")
+    out: dict = {"elements": elements, "logs": [p for _, p in scored]}
     for c in COMPONENTS:
         err = [r["error"][c] for r in scores]
         ratio, order = observed_orders(elements, err)
         out[c] = {"error": err, "ratio": ratio, "order": order}
+    config = log_config(log_metadata(scored[0][1]))
     out["settings"] = {"source": "MCAP logs", "samples": [r["samples"] for r in scores],
-                       "points": [r["points"] for r in scores]}
+                       "points": [r["points"] for r in scores], "rtol": config.integrator.rtol,
+                       "atol": config.integrator.atol, "integrator": config.integrator.method,
+                       "quadrature": config.discretization.quadrature,
+                       "quadrature_points": config.discretization.points}
     return out

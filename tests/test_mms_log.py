@@ -54,3 +54,21 @@ def test_a_physical_log_is_not_scored(tmp_path, rclpy_module):
                    env=env, capture_output=True, timeout=300, check=True)
     with pytest.raises(ValueError, match="not a manufactured-solution run"):
         score_log(log)
+
+
+def test_edt_analyze_writes_the_convergence_table_from_logs(tmp_path, rclpy_module, capsys):
+    import json
+
+    from edt_dynamics.mms.study import fem_study
+    from edt_ros.analyze.cli import main
+
+    logs = [mms_log(tmp_path, n) for n in (2, 4)]
+    assert main([str(p) for p in logs] + ["--out", str(tmp_path / "out"), "--no-progress"]) == 0
+    study = json.loads((tmp_path / "out" / "fem_convergence.json").read_text())
+    ref = fem_study([2, 4])
+    for c in "uvw":
+        assert study[c]["error"] == pytest.approx(ref[c]["error"], rel=0.01)
+    assert (tmp_path / "out" / "fem_error.png").exists() and (tmp_path / "out" / "fem_order.png").exists()
+    assert "order" in capsys.readouterr().out
+    per_log = json.loads((tmp_path / "out" / logs[1].stem / "summary.json").read_text())
+    assert per_log["mms"]["error"]["u"] == pytest.approx(ref["u"]["error"][1], rel=0.01)

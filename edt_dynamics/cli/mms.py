@@ -20,7 +20,8 @@ from ..parameters import ParameterError, SimulationConfig
 from ..tether.quadrature import RULES
 
 
-def _format_table(study: dict) -> str:
+def format_table(study: dict) -> str:
+    """The paper's Table 2 layout: N_e, then error, ratio and observed order of u, v, w."""
     head = f"{'N_e':>5} | " + " | ".join(f"{c + ' error':>11} {'ratio':>7} {'order':>6}" for c in "uvw")
     lines = [head, "-" * len(head)]
     for k, n in enumerate(study["elements"]):
@@ -59,7 +60,7 @@ def _fem(args: argparse.Namespace) -> int:
     print(f"FEM manufactured-solution study (paper Sec. III.A): quadrature {s['quadrature']}-"
           f"{s['quadrature_points']}, {s['integrator']} rtol={s['rtol']:g} atol={s['atol']:g}, "
           f"error grid {args.grid_s} x {args.grid_t} over 2 pi s")
-    print(_format_table(study))
+    print(format_table(study))
     steps = sum(w["nsteps"] for w in study["work"])
     nfev = sum(w["nfev"] for w in study["work"])
     print(f"wall time {s['wall_s']:.2f} s; {steps} steps, {nfev} residual evaluations in all")

@@ -1,0 +1,223 @@
+"""``edt-analyze``: summary and figures of simulation-node logs, offline (no ROS needed).
+
+    edt-analyze run.mcap --out results/run_analysis
+    edt-analyze a.mcap b.mcap --out results/compare      # one sub-directory per log, plus comparison.png
+
+For one log, ``DIR`` receives ``summary.json`` and the figures
+``libration.png``, ``orbit_elements.png``, ``tension_heatmap.png``,
+``tether_shapes.png`` and ``current.png``. For several, each log gets
+``DIR/<log stem>/`` with the same files, and ``DIR`` gets ``index.json`` (one
+entry per log: output directory or error) and ``comparison.png``.
+
+A log that cannot be analysed (missing, not MCAP, truncated, no EDT topics)
+gives one line on stderr saying why and what is recoverable, and exit code 1
+(the other logs are still analysed). ``--recover`` rewrites a truncated log
+(a killed run) with :func:`edt_ros.mcap_log.recover` into ``DIR`` and
+analyses the recovered file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+__all__ = ["analyze_log", "main"]
+
+PROG = "edt-analyze"
+
+
+def _error(message: str) -> None:
+    print(f"{PROG}: error: {message}", file=sys.stderr, flush=True)
+
+
+def _write_json(path: Path, data: Any) -> None:
+    path.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+
+
+def _recover_into(log: Path, out_dir: Path) -> tuple[Path, dict[str, int]]:
+    """Rewrite a truncated ``log`` into ``out_dir/<stem>.recovered.mcap``; return it and the counts per topic."""
+    from edt_ros.mcap_log import recover
+
+    from .read import LogError
+
+    dst = out_dir / f"{log.stem}.recovered.mcap"
+    try:
+        counts = recover(log, dst)
+    except FileExistsError:
+        raise LogError(f"{log}: {dst} exists already (it is never overwritten); analyse it directly "
+                       "or remove it") from None
+    except ValueError as exc:
+        raise LogError(f"{log}: cannot be recovered ({exc})") from None
+    return dst, counts
+
+
+def analyze_log(log: str | Path, out_dir: str | Path, progress: bool | None = None,
+                recover: bool = False) -> tuple[Any, dict[str, Any]]:
+    """Read ``log``, write ``summary.json`` and the figures into ``out_dir``.
+
+    Returns
+    -------
+    history : RunHistory
+        The time histories read.
+    summary : dict
+        What ``summary.json`` holds.
+
+    Raises
+    ------
+    LogError
+        The log cannot be analysed (one-line reason).
+    """
+    from .plots import write_plots
+    from .read import LogError, read_history, scan_readable
+    from .summary import summarize
+
+    log, out_dir = Path(log), Path(out_dir)
+    recovered: dict[str, Any] | None = None
+    try:
+        history = read_history(log, progress=progress)
+    except LogError as exc:
+        if not recover or "truncated or damaged" not in str(exc):
+            raise
+        if scan_readable(log).messages == 0:
+            raise
+        out_dir.mkdir(parents=True, exist_ok=True)
+        dst, counts = _recover_into(log, out_dir)
+        recovered = {"source": str(log), "file": str(dst), "messages": sum(counts.values()), "counts": counts}
+        history = read_history(dst, progress=progress)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    summary = summarize(history)
+    if recovered is not None:
+        summary["recovered"] = recovered
+        summary["recovered"]["reason"] = history.metadata.get("recovery", {}).get("reason", "")
+    if history.metadata.get("mms", {}).get("solution", "none") == "fem":
+        from ..mms_score import score_log
+
+        summary["mms"] = score_log(recovered["file"] if recovered else log)  # RMS errors of u, v, w (m)
+    written, skipped = write_plots(history, out_dir)
+    summary["plots"] = written
+    summary["warnings"] = summary.get("warnings", []) + skipped
+    _write_json(out_dir / "summary.json", summary)
+    return history, summary
+
+
+def _report(summary: dict[str, Any], out_dir: Path) -> str:
+    """A few human-readable lines about one analysed log."""
+    sc = summary["scenario"]
+    lines = [f"{summary['log']}: N_e = {sc['num_elements']}, i = {sc['current_A']} A, "
+             f"{summary['duration_s']} s of sim time -> {out_dir}"]
+    lib, ten, sma = summary["libration_amplitude_deg"], summary["tension"], summary["semi_major_axis"]
+    cmd = summary["commands"]
+
+    def g(x: Any, fmt: str = ".4g") -> str:
+        return "n/a" if x is None else format(x, fmt)
+
+    lines.append(f"  libration max |alpha| {g(lib['alpha'])} deg, |beta| {g(lib['beta'])} deg; "
+                 f"tension {g(ten['min_N'])} .. {g(ten['max_N'])} N; da {g(sma['change_per_orbit_m'])} m/orbit; "
+                 f"max transverse deflection {g(summary['max_transverse_deflection']['max_m'])} m")
+    lines.append(f"  commands received {cmd['received']}, rejected {cmd['rejected']}, clamped {cmd['clamped']}; "
+                 f"real-time factor {g(summary['real_time_factor'])}")
+    for w in summary.get("warnings", []):
+        lines.append(f"  note: {w}")
+    return "\n".join(lines)
+
+
+def _unique_stems(logs: list[Path]) -> list[str]:
+    stems: list[str] = []
+    for k, log in enumerate(logs):
+        stem = log.stem or f"log{k}"
+        if stem in stems:
+            stem = f"{stem}_{k}"
+        stems.append(stem)
+    return stems
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog=PROG, description="Summary (summary.json) and figures (PNG) of edt_sim MCAP logs, without ROS.")
+    p.add_argument("logs", nargs="+", type=Path, metavar="LOG.mcap", help="node log(s) (sim.log_path)")
+    p.add_argument("--out", required=True, type=Path, metavar="DIR",
+                   help="output directory (created); with several logs one sub-directory per log")
+    p.add_argument("--recover", action="store_true",
+                   help="rewrite a truncated log (killed run) into DIR with edt_ros.mcap_log.recover and analyse that")
+    bar = p.add_mutually_exclusive_group()
+    bar.add_argument("--progress", dest="progress", action="store_true", default=None,
+                     help="always show a progress bar (default: on a terminal, for logs of 20000+ messages)")
+    bar.add_argument("--no-progress", dest="progress", action="store_false", help="never show a progress bar")
+    p.add_argument("--debug", action="store_true", help="show the traceback of unexpected errors")
+    return p
+
+
+def _mms_convergence(logs: list, out: Path) -> None:
+    """The refinement study of ``edt-mms fem``, computed from the MMS logs alone."""
+    from edt_dynamics.cli.mms import format_table
+    from edt_dynamics.mms.plots import plot_error, plot_order
+
+    from ..mms_score import convergence_from_logs
+
+    try:
+        study = convergence_from_logs(logs)
+    except ValueError as exc:
+        _error(f"MMS convergence not computed: {exc}")
+        return
+    _write_json(out / "fem_convergence.json", study)
+    plot_error(study, out / "fem_error.png")
+    plot_order(study, out / "fem_order.png")
+    print("FEM manufactured-solution errors from the logs (error (69) on the logged cloud points and times):")
+    print(format_table(study))
+    print(f"wrote {out / 'fem_convergence.json'}, {out / 'fem_error.png'}, {out / 'fem_order.png'}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``edt-analyze``; returns the exit code (0 ok, 1 a log could not be analysed, 2 usage)."""
+    args = _parser().parse_args(argv)
+    from .read import LogError
+
+    logs: list[Path] = args.logs
+    several = len(logs) > 1
+    stems = _unique_stems(logs)
+    ok: list[tuple[Any, str]] = []
+    index: list[dict[str, Any]] = []
+    failed = 0
+    for log, stem in zip(logs, stems, strict=True):
+        out_dir = args.out / stem if several else args.out
+        try:
+            history, summary = analyze_log(log, out_dir, progress=args.progress, recover=args.recover)
+        except LogError as exc:
+            _error(str(exc))
+            index.append({"log": str(log), "error": str(exc)})
+            failed += 1
+            continue
+        except OSError as exc:  # e.g. the output directory cannot be written
+            _error(f"{log}: {exc.strerror or exc}{f': {exc.filename}' if exc.filename else ''}")
+            index.append({"log": str(log), "error": str(exc)})
+            failed += 1
+            continue
+        except Exception as exc:
+            if args.debug:
+                raise
+            _error(f"{log}: unexpected failure while analysing it ({type(exc).__name__}: {exc}); "
+                   "rerun with --debug for the traceback")
+            index.append({"log": str(log), "error": f"{type(exc).__name__}: {exc}"})
+            failed += 1
+            continue
+        print(_report(summary, out_dir), flush=True)
+        ok.append((history, stem))
+        index.append({"log": str(log), "out": str(out_dir), "summary": str(out_dir / "summary.json")})
+    if several:
+        args.out.mkdir(parents=True, exist_ok=True)
+        if len(ok) >= 2:
+            from .plots import plot_comparison
+
+            plot_comparison([h for h, _ in ok], [s for _, s in ok], args.out / "comparison.png")
+        _write_json(args.out / "index.json", {"runs": index})
+        mms_logs = [h.path for h, _ in ok if h.metadata.get("mms", {}).get("solution", "none") == "fem"]
+        if len(mms_logs) >= 2:
+            _mms_convergence(mms_logs, args.out)
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
