@@ -50,7 +50,7 @@ def test_edt_run_bad_config_fails_with_the_key(tmp_path, capsys):
     assert "tether.length" in err and "> 0" in err
 
 
-@pytest.mark.parametrize("script", ["edt-mms", "edt-run"])
+@pytest.mark.parametrize("script", ["edt-mms", "edt-run", "edt-sim", "edt-analyze", "edt-controller"])
 def test_console_scripts_are_installed(script):
     exe = __import__("pathlib").Path(sys.executable).with_name(script)
     res = subprocess.run([str(exe), "--help"], capture_output=True, text=True, timeout=120)
