@@ -279,6 +279,11 @@ class EDTController(Node):
 def main(argv: list[str] | None = None) -> int:
     """Console entry point (``edt-controller``). Prints a JSON summary line on exit."""
     argv = sys.argv if argv is None else argv
+    from .params import wants_help
+
+    if wants_help(argv):
+        print(f"usage: edt-controller [--ros-args -p name:=value ...]\n\n{__doc__.strip()}")
+        return 0
     rclpy.init(args=argv)
     stop = []
     signal.signal(signal.SIGTERM, lambda *_: stop.append(True))

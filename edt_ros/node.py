@@ -40,7 +40,7 @@ from edt_dynamics.simulation import Simulation
 
 from . import __version__
 from . import convert as C
-from .params import NODE_SECTION, RUNTIME_CHANGEABLE, NodeParameters, declarations, split
+from .params import NODE_SECTION, RUNTIME_CHANGEABLE, NodeParameters, declarations, split, usage, wants_help
 
 NODE_NAME = "edt_sim"
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -330,6 +330,10 @@ def _param_name(err: Exception) -> str:
 def main(argv: list[str] | None = None) -> int:
     """Console entry point (``edt-sim`` / ``ros2 run edt_ros edt_sim``)."""
     argv = sys.argv if argv is None else argv
+    if wants_help(argv):
+        print(usage("edt-sim", __doc__, [(n, d, f"{x.description} ({x.additional_constraints})")
+                                        for n, d, x in declarations()]))
+        return 0
     rclpy.init(args=argv)
     stop = []
     # SIGTERM (and SIGINT, which rclpy also handles) end the loop; the log is finished below.

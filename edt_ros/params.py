@@ -121,3 +121,17 @@ def split(values: dict[str, Any]) -> tuple[SimulationConfig, NodeParameters]:
     except TypeError as err:
         raise ParameterError(NODE_SECTION, f": {err}") from None
     return config, settings
+
+
+def wants_help(argv: list[str]) -> bool:
+    """True if ``-h``/``--help`` comes before any ``--ros-args`` (ROS's own flags are not ours)."""
+    head = argv[1:argv.index("--ros-args")] if "--ros-args" in argv else argv[1:]
+    return "-h" in head or "--help" in head
+
+
+def usage(program: str, doc: str, params: list[tuple[str, object, str]]) -> str:
+    """Usage text: the module docstring and every parameter with its default and description."""
+    lines = [f"usage: {program} [--ros-args --params-file FILE] [--ros-args -p name:=value ...]", "", doc.strip(), "",
+             "parameters:"]
+    lines += [f"  {name} = {default!r}: {text}" for name, default, text in params]
+    return "\n".join(lines)
