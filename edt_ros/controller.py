@@ -59,7 +59,6 @@ from __future__ import annotations
 
 import json
 import math
-import signal
 import sys
 from dataclasses import dataclass, field
 
@@ -280,18 +279,16 @@ def main(argv: list[str] | None = None) -> int:
     """Console entry point (``edt-controller``). Prints a JSON summary line on exit."""
     argv = sys.argv if argv is None else argv
     from .params import wants_help
+    from .runtime import spin_until_stopped
 
     if wants_help(argv):
         print(f"usage: edt-controller [--ros-args -p name:=value ...]\n\n{__doc__.strip()}")
         return 0
     rclpy.init(args=argv)
-    stop = []
-    signal.signal(signal.SIGTERM, lambda *_: stop.append(True))
     node = None
     try:
         node = EDTController()
-        while rclpy.ok() and not stop:
-            rclpy.spin_once(node, timeout_sec=0.1)
+        spin_until_stopped(node)
         return 0
     except (InvalidParameterValueException, InvalidParameterTypeException, ValueError) as err:
         print(f"edt_controller: invalid parameter: {err}", file=sys.stderr)

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import datetime as _dt
 import math
-import signal
 import sys
 import time
 from pathlib import Path
@@ -41,6 +40,7 @@ from edt_dynamics.simulation import Simulation
 from . import __version__
 from . import convert as C
 from .params import NODE_SECTION, RUNTIME_CHANGEABLE, NodeParameters, declarations, split, usage, wants_help
+from .runtime import spin_until_stopped
 
 NODE_NAME = "edt_sim"
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -335,14 +335,10 @@ def main(argv: list[str] | None = None) -> int:
                                         for n, d, x in declarations()]))
         return 0
     rclpy.init(args=argv)
-    stop = []
-    # SIGTERM (and SIGINT, which rclpy also handles) end the loop; the log is finished below.
-    signal.signal(signal.SIGTERM, lambda *_: stop.append(True))
     node = None
     try:
         node = EDTSimNode()
-        while rclpy.ok() and not node.done and not stop:
-            rclpy.spin_once(node, timeout_sec=0.1)
+        spin_until_stopped(node, lambda: node.done)  # the log is finished below, whatever ended the loop
         if node.done:
             print(f"edt_sim: done at t = {node.sim.t:g} s, real-time factor {node.achieved_rtf():.0f}; "
                   f"log: {node.log_path or 'off'}", flush=True)
