@@ -98,30 +98,20 @@ class IDAIntegrator(Integrator):
             except Exception:  # noqa: BLE001 - last resort: keep it alive instead
                 _NEVER_STEPPED.append(self._solver)
 
-    def __init__(self, model, rtol: float, atol: float, max_step: float = 0.0,
-                 linear_solver: str = "superlu-mt"):
+    def __init__(self, model, rtol: float, atol: float, max_step: float = 0.0):
         super().__init__(model, rtol, atol, max_step)
-        from sksundae.ida import IDA, IDAJacTimes, IDAPrecond
+        from sksundae.ida import IDA
 
-        from .jacobian import ColouredJacobian, LUPreconditioner
+        from .jacobian import ColouredJacobian
 
         self.sparsity = model.jacobian_sparsity()
         self.jacobian = ColouredJacobian(model, self.sparsity)
         common = dict(rtol=rtol, atol=atol, max_step=max_step, max_num_steps=100_000)
-        if linear_solver == "superlu-mt":
-            with warnings.catch_warnings():
-                # sksundae notes that its own sparse FD Jacobian is replaced by ours: intended.
-                warnings.filterwarnings("ignore", message="Custom sparse Jacobian", category=UserWarning)
-                self._solver = IDA(model.residual, linsolver="sparse", sparsity=self.jacobian.pattern,
-                                   jacfn=self.jacobian, **common)
-        elif linear_solver == "gmres-lu":
-            pc = LUPreconditioner(self.jacobian)
-            self._solver = IDA(
-                model.residual, linsolver="gmres", krylov_dim=5,
-                precond=IDAPrecond(pc.setup, pc.solve), jactimes=IDAJacTimes(None, pc.jac_times), **common,
-            )
-        else:
-            raise ValueError(f"unknown linear solver {linear_solver!r}: must be gmres-lu or superlu-mt")
+        with warnings.catch_warnings():
+            # sksundae notes that its own sparse FD Jacobian is replaced by ours: intended.
+            warnings.filterwarnings("ignore", message="Custom sparse Jacobian", category=UserWarning)
+            self._solver = IDA(model.residual, linsolver="sparse", sparsity=self.jacobian.pattern,
+                               jacfn=self.jacobian, **common)
         self._n_rhs0 = model.n_rhs
 
     def _collect(self) -> None:
@@ -200,11 +190,10 @@ class ScipyIntegrator(Integrator):
         return self.y
 
 
-def make_integrator(model, method: str, rtol: float, atol: float, max_step: float = 0.0,
-                    linear_solver: str = "superlu-mt") -> Integrator:
+def make_integrator(model, method: str, rtol: float, atol: float, max_step: float = 0.0) -> Integrator:
     """Integrator by name: ``ida``, ``scipy-bdf`` or ``scipy-radau``."""
     if method == "ida":
-        return IDAIntegrator(model, rtol, atol, max_step, linear_solver)
+        return IDAIntegrator(model, rtol, atol, max_step)
     if method.startswith("scipy-"):
         return ScipyIntegrator(model, rtol, atol, max_step, method=method.split("-", 1)[1])
     raise ValueError(f"unknown integrator method {method!r}: must be ida, scipy-bdf or scipy-radau")

@@ -246,7 +246,7 @@ def manufactured_tether_forcing(a, Sv, Ss, Sss, s, w_EN, wd_EN, r_A, p_A, unifor
 
     ``f_T = r'' - [g(R_T) - g(r_A)] - (1/rho) dT/ds - (i/rho) r' x B + T(0)/m_A + p_A''``
     with ``r''`` the inertial acceleration of eq. (25) and the tension gradient
-    from :func:`tension_gradient`.
+    ``dT/ds`` of eq. (20) differentiated analytically along the fields.
 
     Parameters
     ----------
@@ -275,7 +275,7 @@ def manufactured_tether_forcing(a, Sv, Ss, Sss, s, w_EN, wd_EN, r_A, p_A, unifor
             rd2[k] = a[k, 1] * Sss[k, p]
         r[2] += s[p]
         r1[2] += 1.0
-        # tension gradient, as tension_gradient() but in scalars (no temporaries in the loop)
+        # dT/ds = EA [(eps_s + c eps_dot_s) tau + (eps + c eps_dot) tau_s], in scalars (no temporaries)
         e2 = r1[0] * r1[0] + r1[1] * r1[1] + (r1[2] - 1.0) * (r1[2] + 1.0)
         norm = math.sqrt(1.0 + e2)
         strain = e2 / (1.0 + norm)

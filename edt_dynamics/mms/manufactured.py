@@ -85,27 +85,6 @@ class ManufacturedSolution:
     alpha: TimeFunction
     beta: TimeFunction
 
-    def fields(self, t: float, s: np.ndarray) -> dict[str, np.ndarray]:
-        """All derivatives needed, each ``(3, len(s))``, keys ``r, r_t, r_tt, r_s, r_ss, r_st, r_sst``.
-
-        ``r`` is the position relative to P_A in F_E* components,
-        ``(u*, v*, s + w*)``; ``_t`` are time derivatives seen in F_E*,
-        ``_s`` arc-length derivatives.
-        """
-        a = np.array([f(t) for f in self.time])  # (3 comps, 3 derivs)
-        sp = [f(s) for f in self.space]
-        Sv = np.array([x[0] for x in sp])
-        Ss = np.array([x[1] for x in sp])
-        Sss = np.array([x[2] for x in sp])
-        r = a[:, 0:1] * Sv
-        r[2] += s
-        r_s = a[:, 0:1] * Ss
-        r_s[2] += 1.0
-        return dict(
-            r=r, r_t=a[:, 1:2] * Sv, r_tt=a[:, 2:3] * Sv, r_s=r_s, r_ss=a[:, 0:1] * Sss,
-            r_st=a[:, 1:2] * Ss, r_sst=a[:, 1:2] * Sss,
-        )
-
     def displacement_fields(self, t: float, derivative: int = 0) -> Callable:
         """``fields(s) -> (6, n)``: u, v, w and slopes (or their time derivative) at time t."""
         def fields(s):

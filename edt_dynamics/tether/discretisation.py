@@ -8,9 +8,12 @@ goes through the matrices of :class:`TetherDiscretisation`:
 
 - ``basis`` (6P x n_q, sparse) gives ``u, v, w, du/ds, dv/ds, dw/ds`` at the P
   quadrature points: rows ``[k*P:(k+1)*P]`` hold field k in that order.
-- ``project(f, T)`` is the weak form's right-hand side,
+- the transpose of ``basis`` applied to the weighted integrand at the points
+  is the weak form's right-hand side
   ``F_i = int f . N_i ds - (1/rho) int T . dN_i/ds ds`` for every test row i,
-  with the element integrals done by the configured quadrature rule.
+  the element integrals done by the configured quadrature rule (see
+  :func:`edt_dynamics.kernels.equations`, which gets the arrays from
+  :meth:`TetherDiscretisation.kernel_arrays`).
 - ``mass`` is the Galerkin mass matrix ``int N_i N_j ds`` (eq. 59 without the
   B terms, which only enter the rows that the boundary conditions replace),
   with the tip row replaced by the dynamic boundary condition (38)/(40):
@@ -142,17 +145,6 @@ class TetherDiscretisation:
         """Number of quadrature points P."""
         return self.s.size
 
-    def fields(self, q: np.ndarray) -> np.ndarray:
-        """``(6, P)`` array of u, v, w, u', v', w' at the quadrature points; q may be (n_q, k)."""
-        out = self.basis @ q
-        return out.reshape((6, self.n_points) + out.shape[1:])
-
-    def fields_and_rates(self, q: np.ndarray, q_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Fields of ``q`` and of ``q_dot`` at the quadrature points, each ``(6, P)``."""
-        b = self._basis
-        x, z = csr_matvec2(b.indptr, b.indices, b.data, q, q_dot)
-        return x.reshape(6, self.n_points), z.reshape(6, self.n_points)
-
     def kernel_arrays(self) -> tuple:
         """What the compiled residual needs: ``(n_q, end_slopes (6, n_q), tip, tip_row, basis CSR,
         basis^T CSR, s, weights)`` (see :func:`edt_dynamics.kernels.equations`), and the mass CSR."""
@@ -165,23 +157,6 @@ class TetherDiscretisation:
     def mass_times(self, x: np.ndarray) -> np.ndarray:
         """``mass @ x``."""
         return self._mass @ x
-
-    def project(self, f: np.ndarray, T_over_rho: np.ndarray) -> np.ndarray:
-        """Weak-form load ``int f N_i - int (T/rho) N_i'`` for every row (units of f times m).
-
-        Parameters
-        ----------
-        f : (3, P) array
-            Distributed acceleration at the quadrature points (m/s^2).
-        T_over_rho : (3, P) array
-            Tension over linear density (m^2/s^2).
-        """
-        g = np.concatenate([f * self.weights, -T_over_rho * self.weights]).ravel()
-        return self._basis_T @ g
-
-    def project_weighted(self, g: np.ndarray) -> np.ndarray:
-        """Weak-form load from already weighted point values ``g`` (6P,) in the basis layout."""
-        return self._basis_T @ g
 
     def solve_mass(self, rhs: np.ndarray) -> np.ndarray:
         """Solve ``mass @ x = rhs``."""

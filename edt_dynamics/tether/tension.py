@@ -52,38 +52,3 @@ def tension(EA: float, c: float, du, dv, dw, dud, dvd, dwd, slack: bool):
     if slack:
         k = np.maximum(k, 0.0)
     return k * du, k * dv, k * (1.0 + dw), strain
-
-
-@jit
-def tension_gradient(EA: float, c: float, r1, r2, rd1, rd2):
-    """Tension T and its arc-length derivative dT/ds for a smooth field.
-
-    Used by the manufactured-solution forcing, which needs dT/ds of the
-    exact fields (the discretisation integrates T by parts instead).
-
-    Parameters
-    ----------
-    EA, c : float
-        Axial stiffness (N) and damping constant (s).
-    r1, r2 : (3, ...) arrays
-        dr/ds and d2r/ds2 in F_E components.
-    rd1, rd2 : (3, ...) arrays
-        Their time derivatives as seen in F_E.
-
-    Returns
-    -------
-    T, dT_ds : (3, ...) arrays
-        Tension (N) and its derivative (N/m).
-    """
-    e2 = r1[0] ** 2 + r1[1] ** 2 + (r1[2] - 1.0) * (r1[2] + 1.0)
-    norm = np.sqrt(1.0 + e2)
-    strain = e2 / (1.0 + norm)
-    tau = r1 / norm
-    strain_s = tau[0] * r2[0] + tau[1] * r2[1] + tau[2] * r2[2]
-    tau_s = (r2 - tau * strain_s) / norm
-    rate = tau[0] * rd1[0] + tau[1] * rd1[1] + tau[2] * rd1[2]
-    rate_s = (tau_s[0] * rd1[0] + tau_s[1] * rd1[1] + tau_s[2] * rd1[2]
-              + tau[0] * rd2[0] + tau[1] * rd2[1] + tau[2] * rd2[2])
-    mag = EA * (strain + c * rate)
-    mag_s = EA * (strain_s + c * rate_s)
-    return mag * tau, mag_s * tau + mag * tau_s
