@@ -52,6 +52,9 @@ edt_sim:
     discretization:
       method: fem
       num_elements: 10
+      transverse_modes: 3
+      longitudinal_modes: 3
+      longitudinal_basis: orthonormal
       quadrature: gauss
       quadrature_points: 0
     integrator:

@@ -62,6 +62,11 @@ class Integrator:
     """Common interface: ``restart(t, y)``, ``advance(t) -> y``, ``work``."""
 
     name = "base"
+    #: If set, ``advance`` raises :class:`IntegrationError` once this many steps have been taken, or
+    #: once ``time.perf_counter()`` passes ``wall_deadline`` (work budgets for studies whose runs
+    #: may stall, e.g. the AMM conditioning study).
+    step_budget: int | None = None
+    wall_deadline: float | None = None
 
     def __init__(self, model, rtol: float, atol: float, max_step: float = 0.0):
         self.model = model
@@ -72,6 +77,16 @@ class Integrator:
 
     def restart(self, t: float, y: np.ndarray) -> None:
         raise NotImplementedError
+
+    def _check_budget(self) -> None:
+        over_steps = self.step_budget is not None and self.work.nsteps >= self.step_budget
+        if over_steps or (self.wall_deadline is not None and time.perf_counter() > self.wall_deadline):
+            self._collect()
+            what = f"step budget of {self.step_budget} steps" if over_steps else "wall-time budget"
+            raise IntegrationError(f"{what} exhausted after t = {self.t:g} s ({self.work.nsteps} steps)")
+
+    def _collect(self) -> None:
+        """Bring the work counts up to date (solvers that count elsewhere override this)."""
 
     def advance(self, t: float) -> np.ndarray:
         raise NotImplementedError
@@ -142,6 +157,7 @@ class IDAIntegrator(Integrator):
             self._t_internal = float(np.atleast_1d(res.t)[0])
             self._fresh = False
             self.work.nsteps += 1
+            self._check_budget()
         res = self._solver.step(t, method="normal")  # interpolates inside the last step
         if not res.success:
             raise IntegrationError(f"IDA output at t = {t:g} s failed: {res.message}")
@@ -181,6 +197,7 @@ class ScipyIntegrator(Integrator):
         while s.t < t:
             msg = s.step()
             self.work.nsteps += 1
+            self._check_budget()
             if s.status == "failed":
                 raise IntegrationError(f"{self.name} failed at t = {s.t:.9g} s: {msg}")
         self.y = s.dense_output()(t) if s.t > t else s.y.copy()

@@ -356,7 +356,8 @@ def equations(t, y, yp, use_yp, disc, prm, dip, f_T_O, f_L_O, has_forcing):
         from the chain (explicit form).
     disc : tuple
         Discretisation arrays ``(n_q, ends (6, n_q), tip (n_q,), tip_row,
-        basis CSR (indptr, indices, data), basis^T CSR, s (P,), weights (P,))``.
+        basis CSR (indptr, indices, data), test CSR (basis^T for the FEM), s (P,),
+        weights (P,), end_test (n_q, 3), tip_scale)``.
     prm : tuple
         ``(L, EA, c, rho, slack, mu, mA, mB, IA, IB, pA, pB, force_on_orbit,
         tether_torques, gravity_gradient, osculating_frame)``.
@@ -371,7 +372,7 @@ def equations(t, y, yp, use_yp, disc, prm, dip, f_T_O, f_L_O, has_forcing):
     load : (n_q,) array
         Right-hand side of the tether rows, the tip row holding B_L3 (eq. 38).
     """
-    n_q, ends, tip, tip_row, b_ptr, b_idx, b_val, bt_ptr, bt_idx, bt_val, s, weights = disc
+    n_q, ends, tip, tip_row, b_ptr, b_idx, b_val, bt_ptr, bt_idx, bt_val, s, weights, end_test, tip_scale = disc
     L, EA, c, rho, slack, mu, mA, mB, IA, IB, pA, pB, force_on_orbit, tether_torques, gravity_gradient, osc = prm
     mu_M, u_ECEF, rot_rate, greenwich, current = dip
     q = np.ascontiguousarray(y[24:24 + n_q])
@@ -403,7 +404,10 @@ def equations(t, y, yp, use_yp, disc, prm, dip, f_T_O, f_L_O, has_forcing):
     g = pointwise_loads(fq.reshape(6, P), fqd.reshape(6, P), s, weights, r_A, p_A, a_D + pA_dd, w_EN,
                         wd_EN, C_EN @ u_N, mu_M, k_lorentz, EA, c, rho, mu, f_T, has_forcing, slack)
     load = csr_matvec(bt_ptr, bt_idx, bt_val, g)  # weak form: basis^T (weighted integrand)
-    load[tip_row] = B_L[2]
+    if end_test.any():  # AMM: longitudinal test functions are not zero at s = L (integration by parts)
+        T_L = end_tensions(end_q, end_qd, EA, c, slack)[1]
+        load += (end_test @ T_L) / rho
+    load[tip_row] = tip_scale * B_L[2]
     return g_dot, load
 
 

@@ -31,7 +31,7 @@ from . import kernels as K
 from . import state as S
 from .magnetic import Dipole
 from .parameters import SimulationConfig
-from .tether import fem
+from .tether import amm, fem
 from .tether.discretisation import TetherDiscretisation
 
 #: Tether discretisations by name (``discretization.method``).
@@ -39,6 +39,10 @@ DISCRETISATIONS = {
     "fem": lambda cfg: fem.build_fem(
         cfg.tether.length, cfg.discretization.num_elements,
         cfg.discretization.quadrature, cfg.discretization.points,
+    ),
+    "amm": lambda cfg: amm.build_amm(
+        cfg.tether.length, cfg.discretization.transverse_modes, cfg.discretization.longitudinal_modes,
+        cfg.discretization.longitudinal_basis, cfg.discretization.quadrature, cfg.discretization.points,
     ),
 }
 
@@ -193,6 +197,9 @@ class EDTModel:
 
         block(global_rows, global_cols)
         block(tether_rows, np.concatenate([g, q0 + start, qd0 + start]))
+        at_end = np.nonzero(np.any(disc.end_test != 0, axis=1))[0]  # boundary term T(L) (AMM)
+        tip_cols = np.nonzero(np.any(disc.end_slopes[1] != 0, axis=0))[0]
+        block(qd0 + at_end, np.concatenate([q0 + tip_cols, qd0 + tip_cols]))
         for off in (q0, qd0):
             rows.append(qd0 + local.row)
             cols.append(off + local.col)

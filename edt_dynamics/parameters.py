@@ -225,31 +225,47 @@ class EnvironmentParameters(Validated):
 
 @dataclass(frozen=True)
 class DiscretizationParameters(Validated):
-    """How the tether PDE (17) is discretised and its element integrals evaluated."""
+    """How the tether PDE (17) is discretised and its integrals evaluated.
 
-    method: str = param("fem", choices=("fem",), doc="Tether discretisation")
-    num_elements: int = param(10, ge=1, le=1024, doc="Number of finite elements N_e")
+    ``fem``: cubic Hermite elements, eqs. (46)-(66), the quadrature rule
+    applied per element. ``amm``: assumed modes, eqs. (29)-(45), the rule
+    applied once over the whole tether.
+    """
+
+    method: str = param("fem", choices=("fem", "amm"),
+                        doc="Tether discretisation: finite elements, or assumed modes (Sec. II.B)")
+    num_elements: int = param(10, ge=1, le=1024, doc="Number of finite elements N_e (fem)")
+    transverse_modes: int = param(3, ge=1, le=64, doc="Number of transverse sine modes N_T, eqs. (43)-(44) (amm)")
+    longitudinal_modes: int = param(3, ge=1, le=24, doc="Number of longitudinal modes N_L (amm)")
+    longitudinal_basis: str = param(
+        "orthonormal", choices=("orthonormal", "monomial"),
+        doc="Longitudinal modes (amm): the paper's monomials (s/L)^j of eq. (45), ill-conditioned for large "
+        "N_L (Sec. IV); or an orthonormal basis of the same polynomial space",
+    )
     quadrature: str = param(
         "gauss", choices=("gauss", "simpson"),
-        doc="Element quadrature: Gauss-Legendre, or the paper's composite Simpson rule",
+        doc="Quadrature: Gauss-Legendre, or the paper's composite Simpson rule",
     )
     quadrature_points: int = param(
-        0, ge=0, le=1001,
-        doc="Points per element; 0 = the rule's default (gauss: 5, simpson: 101)",
+        0, ge=0, le=4097,
+        doc="Points per element (fem) or over the whole tether (amm); 0 = the rule's default "
+        "(fem: gauss 5, simpson 101; amm: gauss max(32, 4 max(N_T, N_L)), simpson 101)",
     )
 
     def _check_consistency(self) -> None:
         n = self.quadrature_points
         if self.quadrature == "simpson" and n and (n < 3 or n % 2 == 0):
             raise ParameterError("quadrature_points", f" = {n} must be odd and >= 3 for simpson")
-        if self.quadrature == "gauss" and n > 64:
-            raise ParameterError("quadrature_points", f" = {n} is out of range: must be <= 64 for gauss")
+        if self.quadrature == "gauss" and self.method == "fem" and n > 64:
+            raise ParameterError("quadrature_points", f" = {n} is out of range: must be <= 64 for gauss with fem")
 
     @property
     def points(self) -> int:
-        """Quadrature points per element actually used."""
+        """Quadrature points actually used (per element for fem, in total for amm)."""
         if self.quadrature_points:
             return self.quadrature_points
+        if self.method == "amm" and self.quadrature == "gauss":  # resolve the highest mode's oscillation
+            return max(32, 4 * max(self.transverse_modes, self.longitudinal_modes))
         return {"gauss": 5, "simpson": 101}[self.quadrature]
 
 

@@ -228,8 +228,8 @@ class EDTSimNode(Node):
         self._send("libration", C.named(t, ["alpha", "beta"], y[S.LIBRATION], y[S.LIBRATION_RATE]), t)
         self._send("orbit", C.named(t, ORBIT_NAMES, y[S.ORBIT]), t)
         self._send("current", C.named(t, ["applied", "commanded"], [self.sim.current, self.commanded]), t)
-        tip = model.layout.q.start + model.tether.tip_row
-        self._send("tip", C.named(t, ["w_L"], [y[tip]], [y[tip + model.tether.n_q]]), t)
+        w_L = model.tether.tip_displacement(y[model.layout.q])
+        self._send("tip", C.named(t, ["w_L"], [w_L], [model.tether.tip_displacement(y[model.layout.q_dot])]), t)
         # diagnostics at about 1 Hz of wall time (the ROS convention), and at the end of a run
         if time.monotonic() - self._last_diag >= 1.0 or self.done or self.sim.t >= self.config.scenario.duration > 0:
             self._publish_diagnostics(t)

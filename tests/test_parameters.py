@@ -116,7 +116,7 @@ def test_non_integer_elements():
 @pytest.mark.parametrize(
     ("section", "name", "bad", "allowed"),
     [
-        ("discretization", "method", "amm", ("'fem'",)),
+        ("discretization", "method", "spectral", ("'fem'", "'amm'")),
         ("discretization", "quadrature", "trapezoid", ("'gauss'", "'simpson'")),
         ("integrator", "method", "rk45", ("'ida'", "'scipy-bdf'", "'scipy-radau'")),
     ],

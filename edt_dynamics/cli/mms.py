@@ -1,9 +1,15 @@
 """``edt-mms``: the paper's code-verification studies from the command line.
 
     edt-mms fem --elements 2 4 8 16 32 --out results/mms
+    edt-mms amm --points 11 21 41 81 161 --out results/mms
+    edt-mms amm-conditioning --modes 2 4 6 8 10 12 --out results/mms
 
-prints a table like the paper's Table 2, writes ``fem_convergence.json`` and
-the figures ``fem_error.png`` (Fig. 2) and ``fem_order.png`` (Fig. 3).
+``fem`` prints a table like the paper's Table 2, writes ``fem_convergence.json``
+and the figures ``fem_error.png`` (Fig. 2) and ``fem_order.png`` (Fig. 3).
+``amm`` runs the AMM exactness study (Sec. III.B) and writes
+``amm_exactness.json`` and ``amm_exactness.png`` (Fig. 4). ``amm-conditioning``
+runs the conditioning study of Sec. IV for both longitudinal bases and writes
+``amm_conditioning.json`` and ``amm_conditioning.png``.
 """
 
 from __future__ import annotations
@@ -37,8 +43,7 @@ def _fem(args: argparse.Namespace) -> int:
     from ..mms.plots import plot_error, plot_order
     from ..mms.study import ErrorGrid, fem_study
 
-    base = load_config(args.config) if args.config else SimulationConfig()
-    base = base.replace(orbit={"eccentricity": args.eccentricity})
+    base = _base(args).replace(orbit={"eccentricity": args.eccentricity})
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     bar = tqdm(total=len(args.elements), desc="FEM MMS", unit="level", disable=args.quiet)
@@ -68,6 +73,107 @@ def _fem(args: argparse.Namespace) -> int:
     return 0
 
 
+def _save(study: dict, out: Path, name: str, plot) -> tuple[Path, Path]:
+    """Write ``out/name.json`` and the figure ``out/name.png``."""
+    paths = out / f"{name}.json", out / f"{name}.png"
+    paths[0].write_text(json.dumps(study, indent=2))
+    plot(study, paths[1])
+    return paths
+
+
+def _progress_bar(args: argparse.Namespace, total: int, desc: str, unit: str) -> tuple[Path, tqdm]:
+    """The output directory (created) and a progress bar."""
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    return out, tqdm(total=total, desc=desc, unit=unit, disable=args.quiet)
+
+
+def _base(args: argparse.Namespace) -> SimulationConfig:
+    return load_config(args.config) if args.config else SimulationConfig()
+
+
+def format_exactness(study: dict) -> str:
+    """Points, then the absolute and relative coordinate errors of u, v, w."""
+    head = f"{'points':>6} | " + " | ".join(f"{c + ' error (m)':>12} {'relative':>9}" for c in "uvw") + " | steps"
+    lines = [head, "-" * len(head)]
+    for k, n in enumerate(study["points"]):
+        cells = [f"{study[c]['error'][k]:12.4e} {study[c]['relative'][k]:9.2e}" for c in "uvw"]
+        lines.append(f"{n:>6} | " + " | ".join(cells) + f" | {study['work'][k]['nsteps']}")
+    return "\n".join(lines)
+
+
+def _amm(args: argparse.Namespace) -> int:
+    from ..mms.exactness import amm_exactness
+    from ..mms.study import ErrorGrid
+    from ..studies.plots import plot_exactness
+
+    out, bar = _progress_bar(args, len(args.points), "AMM MMS", "run")
+
+    def progress(points, res):
+        bar.set_postfix(points=points, w=f"{res['relative']['w']:.2e}", steps=res["work"]["nsteps"])
+        bar.update()
+
+    study = amm_exactness(args.points, args.transverse_modes, args.longitudinal_modes, args.basis, args.quadrature,
+                          args.rtol, args.atol, ErrorGrid(n_t=args.grid_t), progress=progress)
+    bar.close()
+    paths = _save(study, out, "amm_exactness", plot_exactness)
+    s = study["settings"]
+    print(f"AMM manufactured-solution exactness study (paper Sec. III.B): N_T={s['transverse_modes']}, "
+          f"N_L={s['longitudinal_modes']}, {s['longitudinal_basis']} basis, {s['quadrature']} over the tether, "
+          f"IDA rtol={s['rtol']:g} atol={s['atol']:g}, {args.grid_t} output times over 2 pi s")
+    print(format_exactness(study))
+    print("error: max over output times and coordinates of |C - C*| against eqs. (85)-(90); "
+          "relative to A1/sqrt 2, A2/sqrt 2, A3")
+    print(f"wall time {s['wall_s']:.2f} s; wrote {paths[0]}, {paths[1]}")
+    return 0
+
+
+def format_conditioning(study: dict) -> str:
+    """One line per N_L: condition number, wall time, steps and boundedness for each basis."""
+    bases = study["bases"]
+    head = f"{'N_L':>4} | " + " | ".join(f"{b:^44}" for b in bases)
+    sub = f"{'':>4} | " + " | ".join(f"{'cond':>9} {'wall s':>7} {'steps':>6} {'f-evals':>7} {'bounded':>9}"
+                                      for _ in bases)
+    lines = [head, sub, "-" * len(sub)]
+    for k, n in enumerate(study["modes"]):
+        cells = []
+        for b in bases:
+            r = study["by_basis"][b]
+            cells.append(f"{r['condition_number'][k]:9.2e} {r['wall_s'][k]:7.2f} {r.get('nsteps', [0] * 99)[k]:>6} "
+                         f"{r.get('nfev', [0] * 99)[k]:>7} {'yes' if r['bounded'][k] else 'NO':>9}")
+        lines.append(f"{n:>4} | " + " | ".join(cells))
+    return "\n".join(lines)
+
+
+def _amm_conditioning(args: argparse.Namespace) -> int:
+    from ..studies.conditioning import conditioning_study
+    from ..studies.plots import plot_conditioning
+    from ..tether.amm import BASES
+
+    out, bar = _progress_bar(args, len(args.modes) * len(BASES), "AMM conditioning", "run")
+
+    def progress(basis, n_l, row):
+        bar.set_postfix(basis=basis, N_L=n_l, wall=f"{row['wall_s']:.1f}s")
+        bar.update()
+
+    study = conditioning_study(args.modes, BASES, args.transverse_modes, args.duration, _base(args),
+                               args.max_steps, args.max_wall, progress=progress)
+    bar.close()
+    paths = _save(study, out, "amm_conditioning", plot_conditioning)
+    s = study["settings"]
+    print(f"AMM conditioning study (paper Sec. IV): default scenario for {s['duration_s']:g} s, N_T="
+          f"{s['transverse_modes']}, {s['quadrature']}-{s['quadrature_points']}, rtol={s['rtol']:g}; budget "
+          f"{s['max_steps']} steps / {s['max_wall_s']:g} s per run")
+    print(format_conditioning(study))
+    for b in study["bases"]:
+        for n, why in zip(study["modes"], study["by_basis"][b]["reason"], strict=True):
+            if why:
+                print(f"  {b} N_L={n}: {why}")
+    print(f"cond: {s['condition_number']}")
+    print(f"wrote {paths[0]}, {paths[1]}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="edt-mms", description=__doc__.split("\n\n")[0])
     sub = p.add_subparsers(dest="study", required=True)
@@ -87,18 +193,45 @@ def build_parser() -> argparse.ArgumentParser:
     fem.add_argument("--jobs", type=int, default=1, help="levels run in parallel processes")
     fem.add_argument("--quiet", action="store_true", help="no progress bar")
     fem.set_defaults(func=_fem)
+
+    amm = sub.add_parser("amm", help="AMM exactness study (Sec. III.B, Fig. 4)")
+    amm.add_argument("--points", type=int, nargs="+", default=[11, 21, 41, 81, 161, 321, 641, 1281],
+                     help="quadrature points over the tether (simpson: odd)")
+    amm.add_argument("--transverse-modes", type=int, default=3, help="N_T (>= 3)")
+    amm.add_argument("--longitudinal-modes", type=int, default=3, help="N_L (>= 3)")
+    amm.add_argument("--basis", default="monomial", choices=["monomial", "orthonormal"],
+                     help="longitudinal basis (the paper: monomial)")
+    amm.add_argument("--quadrature", default="simpson", choices=sorted(RULES))
+    amm.add_argument("--rtol", type=float, default=1e-12)
+    amm.add_argument("--atol", type=float, default=1e-12)
+    amm.add_argument("--grid-t", type=int, default=64, help="output times over 2 pi s")
+    amm.add_argument("--out", default="results/mms", help="output directory")
+    amm.add_argument("--quiet", action="store_true", help="no progress bar")
+    amm.set_defaults(func=_amm)
+
+    cond = sub.add_parser("amm-conditioning", help="AMM conditioning study, monomial vs orthonormal (Sec. IV)")
+    cond.add_argument("--modes", type=int, nargs="+", default=[2, 4, 6, 8, 10, 12], help="numbers N_L")
+    cond.add_argument("--transverse-modes", type=int, default=3, help="N_T")
+    cond.add_argument("--duration", type=float, default=60.0, help="sim seconds of each run")
+    cond.add_argument("--max-steps", type=int, default=20_000, help="step budget per run")
+    cond.add_argument("--max-wall", type=float, default=60.0, help="wall-time budget per run (s)")
+    cond.add_argument("--config", help="ROS parameter file for the scenario (default: Table 1)")
+    cond.add_argument("--out", default="results/mms", help="output directory")
+    cond.add_argument("--quiet", action="store_true", help="no progress bar")
+    cond.set_defaults(func=_amm_conditioning)
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    if getattr(args, "elements", None) is not None:
-        if any(n < 1 for n in args.elements) or len(set(args.elements)) != len(args.elements):
-            print("edt-mms: --elements must be distinct positive integers", file=sys.stderr)
+    for name in ("elements", "points", "modes"):
+        values = getattr(args, name, None)
+        if isinstance(values, list) and (any(n < 1 for n in values) or len(set(values)) != len(values)):
+            print(f"edt-mms: --{name} must be distinct positive integers", file=sys.stderr)
             return 2
     try:
         return args.func(args)
-    except ParameterError as err:
+    except (ParameterError, ValueError) as err:
         print(f"edt-mms: invalid parameter: {err}", file=sys.stderr)
         return 2
 

@@ -31,7 +31,7 @@ def summarise(sim: Simulation, traj, wall: float) -> dict:
     """Key figures of a run (SI units, angles in degrees)."""
     cfg, model = sim.config, sim.model
     y = traj.y
-    tip = model.layout.q.start + model.tether.tip_row
+    w_L = model.tether.tip_displacement(y[:, model.layout.q])
     snaps = [snapshot(model, yk) for yk in y]
     tension = np.array([sn.tension for sn in snaps])
     transverse = np.array([np.hypot(sn.displacement[0], sn.displacement[1]).max() for sn in snaps])
@@ -55,8 +55,8 @@ def summarise(sim: Simulation, traj, wall: float) -> dict:
                   "semi_major_axis_change_per_orbit_m": float((y[-1, 0] - y[0, 0]) * period / duration)
                   if duration > 0 else 0.0,
                   "eccentricity_final": float(y[-1, 1])},
-        "tether": {"tip_displacement_w_L_min_m": float(y[:, tip].min()),
-                   "tip_displacement_w_L_max_m": float(y[:, tip].max()),
+        "tether": {"tip_displacement_w_L_min_m": float(w_L.min()),
+                   "tip_displacement_w_L_max_m": float(w_L.max()),
                    "max_transverse_deflection_m": float(transverse.max()),
                    "tension_min_N": float(tension.min()), "tension_max_N": float(tension.max())},
         "quaternion_norm_error_max": float(qnorm),

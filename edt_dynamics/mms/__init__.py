@@ -1,5 +1,5 @@
 """Method of manufactured solutions (paper Sec. III, NOTES.md)."""
 
-from .manufactured import ManufacturedForcing, ManufacturedSolution, fem_solution
+from .manufactured import ManufacturedForcing, ManufacturedSolution, amm_solution, fem_solution
 
-__all__ = ["ManufacturedForcing", "ManufacturedSolution", "fem_solution"]
+__all__ = ["ManufacturedForcing", "ManufacturedSolution", "amm_solution", "fem_solution"]

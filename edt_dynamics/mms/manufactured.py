@@ -163,3 +163,23 @@ class ManufacturedForcing:
             y[: S.N_GLOBAL], model.L, model.dipole.axis_N(t), model.dipole.mu_M, k_lorentz,
             model.EA, model.c, model.rho, *model._body_args,
         )
+
+
+def amm_solution(config, A=(50.0, 25.0, 10.0, 2 * math.pi / 180, math.pi / 180)) -> ManufacturedSolution:
+    """The AMM manufactured solution, eqs. (82)-(84), with the FEM's libration (77)-(78).
+
+    ``u* = A1 sin 2t [sin(pi s/L) + sin(3 pi s/L)]``,
+    ``v* = A2 sin t [sin(pi s/L) + sin(2 pi s/L)]``,
+    ``w* = A3 cos t [(s/L) - (s/L)^2 + (s/L)^3]``: in the span of the assumed
+    modes for N_T, N_L >= 3, so the discrete solution is exactly the
+    manufactured one (coordinates (85)-(90)).
+    """
+    fem = fem_solution(config, A)
+    L = config.tether.length
+    A1, A2, A3 = A[:3]
+    return ManufacturedSolution(
+        time=(harmonic(A1, 2.0, "sin"), harmonic(A2, 1.0, "sin"), harmonic(A3, 1.0, "cos")),
+        space=(sine_modes(L, (1, 3)), sine_modes(L, (1, 2)), polynomial(L, {1: 1.0, 2: -1.0, 3: 1.0})),
+        alpha=fem.alpha,
+        beta=fem.beta,
+    )

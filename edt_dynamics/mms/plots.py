@@ -13,7 +13,18 @@ import numpy as np  # noqa: E402
 
 from .study import COMPONENTS  # noqa: E402
 
-_STYLE = {"u": ("o-", "C0"), "v": ("s-", "C1"), "w": ("^-", "C2")}
+STYLE = {"u": ("o-", "C0"), "v": ("s-", "C1"), "w": ("^-", "C2")}
+
+
+def finish(fig, axes, path: Path, which: str = "both") -> Path:
+    """Grid and legend on every axis, then save the figure (PNG) and close it."""
+    for ax in np.atleast_1d(axes):
+        ax.grid(True, which=which, alpha=0.3)
+        ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
 
 
 def plot_error(study: dict, path: Path) -> Path:
@@ -21,7 +32,7 @@ def plot_error(study: dict, path: Path) -> Path:
     h = 1.0 / np.asarray(study["elements"], dtype=float)
     fig, ax = plt.subplots(figsize=(5.5, 4.2))
     for c in COMPONENTS:
-        marker, color = _STYLE[c]
+        marker, color = STYLE[c]
         ax.loglog(h, study[c]["error"], marker, color=color, label=c)
     # slope-4 guide through the finest u point, shifted down a decade
     ref = study["u"]["error"][-1] / 10.0
@@ -33,12 +44,7 @@ def plot_error(study: dict, path: Path) -> Path:
     ax.set_ylabel("RMS discretisation error (m)")
     s = study["settings"]
     ax.set_title(f"FEM MMS, {s['quadrature']}-{s['quadrature_points']}, rtol={s['rtol']:g}")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return finish(fig, ax, path)
 
 
 def plot_order(study: dict, path: Path) -> Path:
@@ -46,7 +52,7 @@ def plot_order(study: dict, path: Path) -> Path:
     n = np.asarray(study["elements"])
     fig, ax = plt.subplots(figsize=(5.5, 4.2))
     for c in COMPONENTS:
-        marker, color = _STYLE[c]
+        marker, color = STYLE[c]
         ax.semilogx(n[1:], study[c]["order"][1:], marker, color=color, label=c, base=2)
     ax.axhline(4.0, color="k", ls="--", lw=1, label="theory (cubic Hermite)")
     ax.set_xlabel("number of elements $N_e$")
@@ -54,9 +60,4 @@ def plot_order(study: dict, path: Path) -> Path:
     ax.set_ylim(0, 6)
     ax.set_xticks(n[1:])
     ax.set_xticklabels([str(v) for v in n[1:]])
-    ax.grid(True, alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return finish(fig, ax, path, which="major")

@@ -20,6 +20,12 @@ goes through the matrices of :class:`TetherDiscretisation`:
   ``row . q'' = B_L3``.
 - ``tip`` gives ``w(L) = tip @ q`` and ``end_slopes`` give ``r'(0)``, ``r'(L)``,
   from which the model takes the end tensions T(0, t) and T(L, t).
+- optionally, ``test`` replaces ``basis`` transposed as the weak form's test
+  rows (the AMM scales its test functions by 1/L), ``end_test`` adds the
+  boundary term ``end_test @ T(L) / rho`` of the integration by parts for
+  test functions that do not vanish at s = L (the AMM's longitudinal modes),
+  and ``tip_scale`` scales the right-hand side B_L3 of the boundary row to
+  match a scaled row of ``mass``.
 """
 
 from __future__ import annotations
@@ -112,7 +118,13 @@ class TetherDiscretisation:
         at arbitrary points.
     fit : callable
         ``fit(fields) -> q``: coordinates representing a smooth field given as
-        ``fields(s) -> (6, len(s))`` (FEM: nodal interpolation).
+        ``fields(s) -> (6, len(s))`` (FEM: nodal interpolation; AMM: L2 projection).
+    test : sparse (n_q, 6P), optional
+        Weak-form test rows; default ``basis.T``.
+    end_test : (n_q, 3) array, optional
+        Test functions at s = L by component (boundary term, see above); default zero.
+    tip_scale : float
+        The boundary row of ``mass`` is ``tip_scale * tip``; its right-hand side is ``tip_scale * B_L3``.
     """
 
     name: str
@@ -128,6 +140,9 @@ class TetherDiscretisation:
     labels: list[str]
     evaluator: object
     fit: object
+    test: sp.csr_matrix = None
+    end_test: np.ndarray = None
+    tip_scale: float = 1.0
     _lu: object = field(default=None, repr=False)
     _basis_T: _CSR = field(default=None, repr=False)
     _basis: _CSR = field(default=None, repr=False)
@@ -137,7 +152,9 @@ class TetherDiscretisation:
     def __post_init__(self) -> None:
         self._lu = spla.splu(sp.csc_matrix(self.mass))
         self._basis = _CSR(self.basis)
-        self._basis_T = _CSR(self.basis.T)
+        self._basis_T = _CSR(self.basis.T if self.test is None else self.test)
+        if self.end_test is None:
+            self.end_test = np.zeros((self.n_q, 3))
         self._mass = _CSR(self.mass)
 
     @property
@@ -147,12 +164,17 @@ class TetherDiscretisation:
 
     def kernel_arrays(self) -> tuple:
         """What the compiled residual needs: ``(n_q, end_slopes (6, n_q), tip, tip_row, basis CSR,
-        basis^T CSR, s, weights)`` (see :func:`edt_dynamics.kernels.equations`), and the mass CSR."""
+        test CSR, s, weights, end_test, tip_scale)`` (see :func:`edt_dynamics.kernels.equations`), and the mass CSR."""
         b, bt, m = self._basis, self._basis_T, self._mass
         disc = (self.n_q, np.ascontiguousarray(self.end_slopes.reshape(6, -1)), np.ascontiguousarray(self.tip),
                 self.tip_row, b.indptr, b.indices, b.data, bt.indptr, bt.indices, bt.data,
-                np.ascontiguousarray(self.s), np.ascontiguousarray(self.weights))
+                np.ascontiguousarray(self.s), np.ascontiguousarray(self.weights),
+                np.ascontiguousarray(self.end_test, dtype=float), float(self.tip_scale))
         return disc, (m.indptr, m.indices, m.data)
+
+    def tip_displacement(self, q: np.ndarray) -> np.ndarray:
+        """w(L) = ``tip @ q`` (m), for coordinates or their rates, ``(n_q,)`` or ``(k, n_q)``."""
+        return np.asarray(q) @ self.tip
 
     def mass_times(self, x: np.ndarray) -> np.ndarray:
         """``mass @ x``."""
