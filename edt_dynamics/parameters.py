@@ -269,6 +269,17 @@ class DiscretizationParameters(Validated):
         return {"gauss": 5, "simpson": 101}[self.quadrature]
 
 
+def discretization_label(values: dict) -> str:
+    """Short description of a discretisation from its fields (missing ones tolerated, e.g. old logs).
+
+    ``"FEM N_e = 10"`` or ``"AMM N_T = 8, N_L = 6 (orthonormal)"``.
+    """
+    if values.get("method", "fem") == "amm":
+        return (f"AMM N_T = {values.get('transverse_modes')}, N_L = {values.get('longitudinal_modes')} "
+                f"({values.get('longitudinal_basis')})")
+    return f"FEM N_e = {values.get('num_elements')}"
+
+
 @dataclass(frozen=True)
 class IntegratorParameters(Validated):
     """Stiff time integration settings."""

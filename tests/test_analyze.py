@@ -127,7 +127,8 @@ def test_summary_matches_the_log(node_log, analysed):
     assert summary["duration_s"] == DURATION
     sc = summary["scenario"]
     assert (sc["num_elements"], sc["current_A"], sc["duration_s"]) == (N_E, 1.0, DURATION)
-    assert sc["discretization"] == {"method": "fem", "num_elements": N_E, "quadrature": "gauss", "quadrature_points": 5}
+    assert sc["discretization"] == {"method": "fem", "num_elements": N_E, "transverse_modes": 3, "longitudinal_modes": 3,
+                                    "longitudinal_basis": "orthonormal", "quadrature": "gauss", "quadrature_points": 5}
     assert sc["integrator"]["method"] == "ida" and sc["integrator"]["rtol"] == 1e-8
     assert sc["software_version"] == __version__ and sc["step_s"] == STEP
 

@@ -24,6 +24,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from edt_dynamics.parameters import discretization_label
+
 __all__ = ["analyze_log", "main"]
 
 PROG = "edt-analyze"
@@ -106,7 +108,7 @@ def analyze_log(log: str | Path, out_dir: str | Path, progress: bool | None = No
 def _report(summary: dict[str, Any], out_dir: Path) -> str:
     """A few human-readable lines about one analysed log."""
     sc = summary["scenario"]
-    lines = [f"{summary['log']}: N_e = {sc['num_elements']}, i = {sc['current_A']} A, "
+    lines = [f"{summary['log']}: {discretization_label(sc['discretization'])}, i = {sc['current_A']} A, "
              f"{summary['duration_s']} s of sim time -> {out_dir}"]
     lib, ten, sma = summary["libration_amplitude_deg"], summary["tension"], summary["semi_major_axis"]
     cmd = summary["commands"]

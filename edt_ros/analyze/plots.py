@@ -15,6 +15,8 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from edt_dynamics.parameters import discretization_label
+
 from .read import RunHistory, tether_in_orbital_frame
 
 __all__ = [
@@ -54,9 +56,9 @@ def _time_axis(t: np.ndarray) -> tuple[float, str]:
 def _run_label(h: RunHistory) -> str:
     """Short description of the run for titles: log name, N_e, current, duration."""
     parts = [Path(h.path).name]
-    ne = h.flat_config.get("discretization.num_elements")
-    if ne is not None:
-        parts.append(f"N_e = {ne}")
+    disc = {k.split(".", 1)[1]: v for k, v in h.flat_config.items() if k.startswith("discretization.")}
+    if disc:
+        parts.append(discretization_label(disc))
     if h.flat_config.get("scenario.current") is not None:
         parts.append(f"i₀ = {float(h.flat_config['scenario.current']):g} A")
     t = h.state_times_ns / 1e9

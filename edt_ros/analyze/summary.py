@@ -79,7 +79,9 @@ def _scenario(h: RunHistory) -> dict[str, Any]:
     flat, cfg = h.flat_config, h.config
     if cfg is not None:
         disc, integ = cfg.discretization, cfg.integrator
-        discretization = {"method": disc.method, "num_elements": disc.num_elements, "quadrature": disc.quadrature,
+        discretization = {"method": disc.method, "num_elements": disc.num_elements,
+                          "transverse_modes": disc.transverse_modes, "longitudinal_modes": disc.longitudinal_modes,
+                          "longitudinal_basis": disc.longitudinal_basis, "quadrature": disc.quadrature,
                           "quadrature_points": disc.points}
         integrator = {"method": integ.method, "rtol": integ.rtol, "atol": integ.atol, "max_step_s": integ.max_step}
         current, duration = cfg.scenario.current, cfg.scenario.duration
@@ -87,8 +89,9 @@ def _scenario(h: RunHistory) -> dict[str, Any]:
         orbit = {"semi_major_axis_m": cfg.orbit.semi_major_axis, "eccentricity": cfg.orbit.eccentricity,
                  "inclination_deg": cfg.orbit.inclination_deg}
     else:  # the values as stored, where present
-        discretization = {k: flat.get(f"discretization.{k}") for k in ("method", "num_elements", "quadrature",
-                                                                       "quadrature_points")}
+        discretization = {k: flat.get(f"discretization.{k}") for k in (
+            "method", "num_elements", "transverse_modes", "longitudinal_modes", "longitudinal_basis", "quadrature",
+            "quadrature_points")}
         integrator = {"method": flat.get("integrator.method"), "rtol": flat.get("integrator.rtol"),
                       "atol": flat.get("integrator.atol"), "max_step_s": flat.get("integrator.max_step")}
         current, duration = flat.get("scenario.current"), flat.get("scenario.duration")
