@@ -14,6 +14,10 @@ Frames: F_N inertial (ECI, n3 = Earth's spin axis); F_O the osculating
 orbital frame of G_A (o3 radial outward, o2 along the orbit normal, o1 = o2 x o3
 along-track); F_E the tether frame (e3 from P_A to P_B), from F_O by the
 2-1 sequence (alpha, -beta); F_A, F_B the end-body frames.
+
+Each function ending in ``_t`` is the tuple form (:mod:`edt_dynamics.vec3`)
+that the compiled right-hand side uses; the function of the same name without
+it returns numpy arrays.
 """
 
 from __future__ import annotations
@@ -22,32 +26,55 @@ import math
 
 import numpy as np
 
+from . import vec3 as V
 from ._jit import jit
+
+
+@jit
+def rot1_t(angle: float):
+    """Tuple form of :func:`rot1`."""
+    c, s = math.cos(angle), math.sin(angle)
+    return (1.0, 0.0, 0.0), (0.0, c, s), (0.0, -s, c)
+
+
+@jit
+def rot2_t(angle: float):
+    """Tuple form of :func:`rot2`."""
+    c, s = math.cos(angle), math.sin(angle)
+    return (c, 0.0, -s), (0.0, 1.0, 0.0), (s, 0.0, c)
+
+
+@jit
+def rot3_t(angle: float):
+    """Tuple form of :func:`rot3`."""
+    c, s = math.cos(angle), math.sin(angle)
+    return (c, s, 0.0), (-s, c, 0.0), (0.0, 0.0, 1.0)
 
 
 @jit
 def rot1(angle: float) -> np.ndarray:
     """Passive DCM for a rotation by ``angle`` (rad) about axis 1."""
-    c, s = math.cos(angle), math.sin(angle)
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, s], [0.0, -s, c]])
+    return V.matrix(rot1_t(angle))
 
 
 @jit
 def rot2(angle: float) -> np.ndarray:
     """Passive DCM for a rotation by ``angle`` (rad) about axis 2."""
-    c, s = math.cos(angle), math.sin(angle)
-    return np.array([[c, 0.0, -s], [0.0, 1.0, 0.0], [s, 0.0, c]])
+    return V.matrix(rot2_t(angle))
 
 
 @jit
 def rot3(angle: float) -> np.ndarray:
     """Passive DCM for a rotation by ``angle`` (rad) about axis 3."""
-    c, s = math.cos(angle), math.sin(angle)
-    return np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+    return V.matrix(rot3_t(angle))
 
 
-# Rows [theta_hat, h_hat, r_hat] of the 3-1-3 frame are o1, o2, o3 (Sec. II.A).
-_PERMUTE_TO_O = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
+@jit
+def C_ON_t(raan: float, inc: float, argp: float, nu: float):
+    """Tuple form of :func:`C_ON_from_elements`."""
+    M = V.mm(rot3_t(argp + nu), V.mm(rot1_t(inc), rot3_t(raan)))
+    # Rows [theta_hat, h_hat, r_hat] of the 3-1-3 frame are o1, o2, o3 (Sec. II.A).
+    return M[1], M[2], M[0]
 
 
 @jit
@@ -60,7 +87,13 @@ def C_ON_from_elements(raan: float, inc: float, argp: float, nu: float) -> np.nd
         Right ascension of the node, inclination, argument of periapsis and
         true anomaly (rad).
     """
-    return _PERMUTE_TO_O @ rot3(argp + nu) @ rot1(inc) @ rot3(raan)
+    return V.matrix(C_ON_t(raan, inc, argp, nu))
+
+
+@jit
+def C_EO_t(alpha: float, beta: float):
+    """Tuple form of :func:`C_EO_from_libration`."""
+    return V.mm(rot1_t(-beta), rot2_t(alpha))
 
 
 @jit
@@ -71,41 +104,49 @@ def C_EO_from_libration(alpha: float, beta: float) -> np.ndarray:
     so positive alpha tilts the tether toward the along-track direction and
     positive beta toward the orbit normal.
     """
-    return rot1(-beta) @ rot2(alpha)
+    return V.matrix(C_EO_t(alpha, beta))
+
+
+@jit
+def omega_EO_t(beta: float, alpha_dot: float, beta_dot: float):
+    """Tuple form of :func:`omega_EO_in_E`."""
+    return (-beta_dot, alpha_dot * math.cos(beta), alpha_dot * math.sin(beta))
 
 
 @jit
 def omega_EO_in_E(beta: float, alpha_dot: float, beta_dot: float) -> np.ndarray:
     """Angular velocity of F_E relative to F_O in F_E components, eq. (13) (rad/s)."""
-    return np.array([-beta_dot, alpha_dot * math.cos(beta), alpha_dot * math.sin(beta)])
+    return V.array(omega_EO_t(beta, alpha_dot, beta_dot))
 
 
 @jit
 def skew(w: np.ndarray) -> np.ndarray:
     """Cross-product matrix: ``skew(w) @ v == cross(w, v)``."""
-    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+    return V.matrix(V.skew(w))
 
 
 @jit
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Cross product of two 3-vectors (faster than ``np.cross`` for one pair)."""
-    return np.array(
-        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    return V.array(V.cross(a, b))
+
+
+@jit
+def quat_to_dcm_t(q):
+    """Tuple form of :func:`quat_to_dcm` (``q`` any 4-sequence)."""
+    norm = math.sqrt(q[0] ** 2 + q[1] ** 2 + q[2] ** 2 + q[3] ** 2)
+    q0, q1, q2, q3 = q[0] / norm, q[1] / norm, q[2] / norm, q[3] / norm
+    return (
+        (1 - 2 * (q2 * q2 + q3 * q3), 2 * (q1 * q2 - q0 * q3), 2 * (q1 * q3 + q0 * q2)),
+        (2 * (q1 * q2 + q0 * q3), 1 - 2 * (q1 * q1 + q3 * q3), 2 * (q2 * q3 - q0 * q1)),
+        (2 * (q1 * q3 - q0 * q2), 2 * (q2 * q3 + q0 * q1), 1 - 2 * (q1 * q1 + q2 * q2)),
     )
 
 
 @jit
 def quat_to_dcm(q: np.ndarray) -> np.ndarray:
     """DCM ``C_NB`` (body to inertial) of a scalar-first quaternion, normalised first."""
-    norm = math.sqrt(q[0] ** 2 + q[1] ** 2 + q[2] ** 2 + q[3] ** 2)
-    q0, q1, q2, q3 = q[0] / norm, q[1] / norm, q[2] / norm, q[3] / norm
-    return np.array(
-        [
-            [1 - 2 * (q2 * q2 + q3 * q3), 2 * (q1 * q2 - q0 * q3), 2 * (q1 * q3 + q0 * q2)],
-            [2 * (q1 * q2 + q0 * q3), 1 - 2 * (q1 * q1 + q3 * q3), 2 * (q2 * q3 - q0 * q1)],
-            [2 * (q1 * q3 - q0 * q2), 2 * (q2 * q3 + q0 * q1), 1 - 2 * (q1 * q1 + q2 * q2)],
-        ]
-    )
+    return V.matrix(quat_to_dcm_t(q))
 
 
 def dcm_to_quat(C_NB: np.ndarray) -> np.ndarray:
@@ -136,6 +177,21 @@ QUATERNION_NORM_GAIN = 1.0
 
 
 @jit
+def quat_rate_t(q, w_B):
+    """Tuple form of :func:`quat_rate` (``q``, ``w_B`` any 4- and 3-sequences)."""
+    q0, q1, q2, q3 = q[0], q[1], q[2], q[3]
+    w1, w2, w3 = w_B[0], w_B[1], w_B[2]
+    norm_err = q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3 - 1.0
+    k = QUATERNION_NORM_GAIN * norm_err
+    return (
+        0.5 * (-q1 * w1 - q2 * w2 - q3 * w3) - k * q0,
+        0.5 * (q0 * w1 + q2 * w3 - q3 * w2) - k * q1,
+        0.5 * (q0 * w2 + q3 * w1 - q1 * w3) - k * q2,
+        0.5 * (q0 * w3 + q1 * w2 - q2 * w1) - k * q3,
+    )
+
+
+@jit
 def quat_rate(q: np.ndarray, w_B: np.ndarray) -> np.ndarray:
     """Quaternion kinematics ``q' = q (x) (0, w_B) / 2`` plus norm stabilisation.
 
@@ -146,15 +202,6 @@ def quat_rate(q: np.ndarray, w_B: np.ndarray) -> np.ndarray:
     w_B : (3,) array
         Angular velocity of the body relative to F_N in body components (rad/s).
     """
-    q0, q1, q2, q3 = q[0], q[1], q[2], q[3]
-    w1, w2, w3 = w_B[0], w_B[1], w_B[2]
-    norm_err = q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3 - 1.0
-    k = QUATERNION_NORM_GAIN * norm_err
-    return np.array(
-        [
-            0.5 * (-q1 * w1 - q2 * w2 - q3 * w3) - k * q0,
-            0.5 * (q0 * w1 + q2 * w3 - q3 * w2) - k * q1,
-            0.5 * (q0 * w2 + q3 * w1 - q1 * w3) - k * q2,
-            0.5 * (q0 * w3 + q1 * w2 - q2 * w1) - k * q3,
-        ]
-    )
+    out = np.empty(4)
+    out[0], out[1], out[2], out[3] = quat_rate_t(q, w_B)
+    return out

@@ -5,6 +5,11 @@ These are the hot path: IDA calls the residual about once per step, and a
 kernels take and return plain arrays so that numba compiles them; the model
 (:mod:`edt_dynamics.model`) documents what they compute and calls them. All
 vectors are F_E components unless stated otherwise.
+
+Inside, 3-vectors and 3x3 matrices are tuples (:mod:`edt_dynamics.vec3`) and
+every loop works on scalars: a residual allocates only its few outputs of
+the tether's size, none per vector (see the ``_t`` functions of
+:mod:`edt_dynamics.frames` and :mod:`edt_dynamics.orbit`).
 """
 
 from __future__ import annotations
@@ -13,11 +18,24 @@ import math
 
 import numpy as np
 
+from . import vec3 as V
 from ._jit import jit
-from .frames import C_EO_from_libration, cross, omega_EO_in_E, quat_rate, quat_to_dcm, skew
-from .orbit import gauss_equations, kepler_frame
-from .tether.discretisation import csr_matvec, csr_matvec2
-from .tether.tension import tension
+from .frames import C_EO_t, omega_EO_t, quat_rate_t, quat_to_dcm_t, rot3_t
+from .orbit import gauss_equations_t, kepler_frame_t
+from .tether.tension import axial_force, tension_t
+
+ZERO3 = (0.0, 0.0, 0.0)
+
+
+@jit
+def frames_t(elements, libration, mu):
+    """Tuple form of :func:`tether_frame`."""
+    l, h, r, C_ON, w, wdot = kepler_frame_t(elements, mu)
+    C_EO = C_EO_t(libration[0], libration[1])
+    o2 = V.col(C_EO, 1)
+    w_ON = V.scale(w, o2)  # omega_{O/N} = w o2
+    w_EO = omega_EO_t(libration[1], libration[2], libration[3])
+    return l, h, r, C_EO, V.mm(C_EO, C_ON), w_ON, V.scale(wdot, o2), w_EO, V.add(w_ON, w_EO)
 
 
 @jit
@@ -28,35 +46,45 @@ def tether_frame(elements, libration, mu):
     -------
     tuple
         ``(l, h, r, C_EO, C_EN, omega_ON, omega_dot_ON, omega_EO, omega_EN)``
-        (m, m^2/s, m, -, -, rad/s, rad/s^2, rad/s, rad/s).
+        (m, m^2/s, m, -, -, rad/s, rad/s^2, rad/s, rad/s), as arrays.
     """
-    l, h, r, C_ON, w, wdot = kepler_frame(elements, mu)
-    C_EO = C_EO_from_libration(libration[0], libration[1])
-    w_ON = C_EO[:, 1] * w  # omega_{O/N} = w o2
-    wd_ON = C_EO[:, 1] * wdot
-    w_EO = omega_EO_in_E(libration[1], libration[2], libration[3])
-    return l, h, r, C_EO, C_EO @ C_ON, w_ON, wd_ON, w_EO, w_ON + w_EO
+    l, h, r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN = frames_t(elements, libration, mu)
+    return (l, h, r, V.matrix(C_EO), V.matrix(C_EN), V.array(w_ON), V.array(wd_ON), V.array(w_EO),
+            V.array(w_EN))
+
+
+@jit
+def omega_dot_EN_t(wd_ON, w_ON, w_EO, libration, alpha_ddot, beta_ddot):
+    """Tuple form of :func:`omega_dot_EN`."""
+    beta, ad, bd = libration[1], libration[2], libration[3]
+    cb, sb = math.cos(beta), math.sin(beta)
+    d_EO = (-beta_ddot, alpha_ddot * cb - ad * bd * sb, alpha_ddot * sb + ad * bd * cb)
+    return V.add(V.add(wd_ON, d_EO), V.cross(w_ON, w_EO))
 
 
 @jit
 def omega_dot_EN(wd_ON, w_ON, w_EO, libration, alpha_ddot, beta_ddot):
     """omega_{E/N}' = omega_ON' + (d/dt)_E omega_EO + omega_ON x omega_EO (rad/s^2)."""
-    beta, ad, bd = libration[1], libration[2], libration[3]
-    cb, sb = math.cos(beta), math.sin(beta)
-    d_EO = np.array([-beta_ddot, alpha_ddot * cb - ad * bd * sb, alpha_ddot * sb + ad * bd * cb])
-    return wd_ON + d_EO + cross(w_ON, w_EO)
+    return V.array(omega_dot_EN_t(wd_ON, w_ON, w_EO, libration, alpha_ddot, beta_ddot))
 
 
 @jit
 def euler_rate(I, w, r_body, tether_torque, mu, gravity_gradient, tether_torques):
     """Euler's equations (3)-(4) with first-order gravity-gradient torque (rad/s^2, body axes)."""
-    torque = np.zeros(3)
+    torque = ZERO3
     if gravity_gradient:
-        rr = r_body[0] ** 2 + r_body[1] ** 2 + r_body[2] ** 2
-        torque += 3.0 * mu / (rr * rr * math.sqrt(rr)) * cross(r_body, I * r_body)
+        rr = V.dot(r_body, r_body)
+        torque = V.scale(3.0 * mu / (rr * rr * math.sqrt(rr)), V.cross(r_body, V.mul(I, r_body)))
     if tether_torques:
-        torque += tether_torque
-    return (torque - cross(w, I * w)) / I
+        torque = V.add(torque, tether_torque)
+    net = V.sub(torque, V.cross(w, V.mul(I, w)))
+    return (net[0] / I[0], net[1] / I[1], net[2] / I[2])
+
+
+@jit
+def attachment_acceleration(C_EX, w_dot, w, p_body):
+    """``p''`` of an attachment point at ``p_body`` on a body with rates ``w``, ``w_dot`` (body axes), in F_E."""
+    return V.mv(C_EX, V.add(V.cross(w_dot, p_body), V.cross(w, V.cross(w, p_body))))
 
 
 @jit
@@ -77,53 +105,63 @@ def body_chain(r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, qA, wA, qB, wB, r_L, r_L_
         omega_ON, omega_dot_ON, omega_EN)``: G_A position (m), tether
         acceleration of A T(0)/m_A (m/s^2), body angular accelerations
         (rad/s^2, body axes), A's body-to-F_E DCM, p_A (m) and p_A''
-        (m/s^2), G_B position (m), B_L (m/s^2), and the frame rates used.
+        (m/s^2), G_B position (m), B_L (m/s^2), and the frame rates used;
+        all tuples.
     """
-    o3 = C_EO[:, 2]
-    r_A = r * o3
-    a_D = T0 / mA if force_on_orbit else np.zeros(3)
-    r_A_ddot = -mu / (r * r) * o3 + a_D
+    o3 = V.col(C_EO, 2)
+    r_A = V.scale(r, o3)
+    a_D = V.div(T0, mA) if force_on_orbit else ZERO3
+    r_A_ddot = V.add(V.scale(-mu / (r * r), o3), a_D)
     if osculating_frame:
-        h = math.sqrt(w_ON[0] ** 2 + w_ON[1] ** 2 + w_ON[2] ** 2) * r * r
-        a_D_O = C_EO.T @ a_D
-        w_ON = w_ON + (r * a_D_O[1] / h) * o3
-        wd_ON = wd_ON + (a_D_O[0] / r) * C_EO[:, 1]
-        w_EN = w_ON + w_EO
+        h = math.sqrt(V.dot(w_ON, w_ON)) * r * r
+        a_D_O = V.tmv(C_EO, a_D)
+        w_ON = V.add(w_ON, V.scale(r * a_D_O[1] / h, o3))
+        wd_ON = V.add(wd_ON, V.scale(a_D_O[0] / r, V.col(C_EO, 1)))
+        w_EN = V.add(w_ON, w_EO)
 
-    C_EA = C_EN @ quat_to_dcm(qA)
-    wdA = euler_rate(IA, wA, C_EA.T @ r_A, cross(pA_body, C_EA.T @ T0), mu, gravity_gradient, tether_torques)
-    p_A = C_EA @ pA_body
-    pA_dd = C_EA @ (cross(wdA, pA_body) + cross(wA, cross(wA, pA_body)))
+    C_EA = V.mm(C_EN, quat_to_dcm_t(qA))
+    wdA = euler_rate(IA, wA, V.tmv(C_EA, r_A), V.cross(pA_body, V.tmv(C_EA, T0)), mu, gravity_gradient,
+                     tether_torques)
+    p_A = V.mv(C_EA, pA_body)
+    pA_dd = attachment_acceleration(C_EA, wdA, wA, pA_body)
 
-    C_EB = C_EN @ quat_to_dcm(qB)
-    p_B = C_EB @ pB_body
-    r_B = r_A + p_A - p_B
-    r_B[2] += r_L
-    wdB = euler_rate(IB, wB, C_EB.T @ r_B, -cross(pB_body, C_EB.T @ TL), mu, gravity_gradient, tether_torques)
-    pB_dd = C_EB @ (cross(wdB, pB_body) + cross(wB, cross(wB, pB_body)))
+    C_EB = V.mm(C_EN, quat_to_dcm_t(qB))
+    r_B = V.sub(V.add(r_A, p_A), V.mv(C_EB, pB_body))
+    r_B = (r_B[0], r_B[1], r_B[2] + r_L)
+    wdB = euler_rate(IB, wB, V.tmv(C_EB, r_B), V.scale(-1.0, V.cross(pB_body, V.tmv(C_EB, TL))), mu,
+                     gravity_gradient, tether_torques)
+    pB_dd = attachment_acceleration(C_EB, wdB, wB, pB_body)
 
-    rB2 = r_B[0] ** 2 + r_B[1] ** 2 + r_B[2] ** 2
-    rL_vec = np.array([0.0, 0.0, r_L])
-    B_L = (
-        -mu / (rB2 * math.sqrt(rB2)) * r_B - TL / mB - r_A_ddot - pA_dd + pB_dd
-        - cross(wd_ON + cross(w_ON, w_EO), rL_vec)
-        - cross(w_EN, cross(w_EN, rL_vec)) - 2.0 * cross(w_EN, np.array([0.0, 0.0, r_L_dot]))
-    )
+    # eq. (16), term by term in the paper's order
+    rB2 = V.dot(r_B, r_B)
+    rL_vec = (0.0, 0.0, r_L)
+    B_L = V.sub(V.sub(V.scale(-mu / (rB2 * math.sqrt(rB2)), r_B), V.div(TL, mB)), r_A_ddot)
+    B_L = V.add(V.sub(B_L, pA_dd), pB_dd)
+    B_L = V.sub(B_L, V.cross(V.add(wd_ON, V.cross(w_ON, w_EO)), rL_vec))
+    B_L = V.sub(B_L, V.cross(w_EN, V.cross(w_EN, rL_vec)))
+    B_L = V.sub(B_L, V.scale(2.0, V.cross(w_EN, (0.0, 0.0, r_L_dot))))
     return r_A, a_D, wdA, wdB, C_EA, p_A, pA_dd, r_B, B_L, w_ON, wd_ON, w_EN
 
 
 @jit
-def global_rates(y_glob, end_q, end_qd, r_L, r_L_dot, f_L_O, EA, c, slack,
-                 mu, mA, mB, IA, IB, pA_body, pB_body, force_on_orbit, tether_torques, gravity_gradient,
-                 osculating_frame):
+def end_tensions(slope0, slopeL, rate0, rateL, EA, c, slack):
+    """T(0, t) and T(L, t) from the end slopes ``r' - e3`` and their rates (tuples, N)."""
+    T0 = tension_t(EA, c, slope0[0], slope0[1], slope0[2], rate0[0], rate0[1], rate0[2], slack)
+    TL = tension_t(EA, c, slopeL[0], slopeL[1], slopeL[2], rateL[0], rateL[1], rateL[2], slack)
+    return T0[:3], TL[:3]
+
+
+@jit
+def global_rates(y, T0, TL, r_L, r_L_dot, f_L_O, mu, mA, mB, IA, IB, pA_body, pB_body, force_on_orbit,
+                 tether_torques, gravity_gradient, osculating_frame):
     """Derivatives of the 24 global states and what the tether rows need from the chain.
 
     Parameters
     ----------
-    y_glob : (24,) array
-        Global states (layout of :mod:`edt_dynamics.state`).
-    end_q, end_qd : (2, 3) arrays
-        ``r' - e3`` at s = 0 and s = L, and their rates.
+    y : (N,) array
+        State; only the 24 globals (layout of :mod:`edt_dynamics.state`) are read.
+    T0, TL : tuples
+        End tensions T(0, t), T(L, t) (N).
     r_L, r_L_dot : float
         L + w(L, t) and its rate (m, m/s).
     f_L_O : (3,) array
@@ -132,27 +170,24 @@ def global_rates(y_glob, end_q, end_qd, r_L, r_L_dot, f_L_O, EA, c, slack,
     Returns
     -------
     tuple
-        ``(g_dot, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, r_A, a_D, C_EA, p_A, B_L)``.
+        ``(g_dot, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, r_A, a_D, C_EA, p_A, B_L)``:
+        g_dot a (24,) array, the rest tuples.
     """
-    elements = y_glob[0:6]
-    libration = y_glob[20:24]
-    l, h, r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN = tether_frame(elements, libration, mu)
-    T0, TL = end_tensions(end_q, end_qd, EA, c, slack)
+    l, h, r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN = frames_t(y[0:6], y[20:24], mu)
     r_A, a_D, wdA, wdB, C_EA, p_A, pA_dd, r_B, B_L, w_ON, wd_ON, w_EN = body_chain(
-        r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, y_glob[6:10], y_glob[10:13], y_glob[13:17],
-        y_glob[17:20], r_L, r_L_dot, T0, TL, mu, mA, mB, IA, IB, pA_body, pB_body,
-        force_on_orbit, tether_torques, gravity_gradient, osculating_frame,
+        r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, y[6:10], y[10:13], y[13:17], y[17:20], r_L, r_L_dot, T0, TL,
+        mu, mA, mB, IA, IB, pA_body, pB_body, force_on_orbit, tether_torques, gravity_gradient,
+        osculating_frame,
     )
-    B_L = B_L + C_EO @ f_L_O
-    add, bdd = libration_accelerations(libration, r_L, B_L)
+    B_L = V.add(B_L, V.mv(C_EO, f_L_O))
     g = np.empty(24)
-    g[0:6] = gauss_equations(elements, C_EO.T @ a_D, l, h, r)
-    g[6:10] = quat_rate(y_glob[6:10], y_glob[10:13])
-    g[10:13] = wdA
-    g[13:17] = quat_rate(y_glob[13:17], y_glob[17:20])
-    g[17:20] = wdB
-    g[20:22] = y_glob[22:24]
-    g[22], g[23] = add, bdd
+    g[0], g[1], g[2], g[3], g[4], g[5] = gauss_equations_t(y[0:6], V.tmv(C_EO, a_D), l, h, r)
+    g[6], g[7], g[8], g[9] = quat_rate_t(y[6:10], y[10:13])
+    g[10], g[11], g[12] = wdA
+    g[13], g[14], g[15], g[16] = quat_rate_t(y[13:17], y[17:20])
+    g[17], g[18], g[19] = wdB
+    g[20], g[21] = y[22], y[23]
+    g[22], g[23] = libration_accelerations(y[20:24], r_L, B_L)
     return g, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, r_A, a_D, C_EA, p_A, B_L
 
 
@@ -164,16 +199,87 @@ def libration_accelerations(libration, r_L, B_L):
 
 
 @jit
-def end_tensions(slopes, rates, EA, c, slack):
-    """T(0, t) and T(L, t) from the end slopes ``(2, 3)`` and their rates (N)."""
-    T1, T2, T3, _ = tension(EA, c, slopes[:, 0], slopes[:, 1], slopes[:, 2],
-                            rates[:, 0], rates[:, 1], rates[:, 2], slack)
-    return np.array([T1[0], T2[0], T3[0]]), np.array([T1[1], T2[1], T3[1]])
+def csr_row_dot(indptr, indices, data, i, x, offset):
+    """Row i of a CSR matrix times ``x[offset:]`` (no slice, no temporary)."""
+    acc = 0.0
+    for k in range(indptr[i], indptr[i + 1]):
+        acc += data[k] * x[offset + indices[k]]
+    return acc
 
 
 @jit
-def pointwise_loads(pos, vel, s, weights, r_A, p_A, uniform, w_EN, wd_EN, u_E, mu_M, k_lorentz,
-                    EA, c, rho, mu, f_T, has_forcing, slack):
+def end_fields(ends, tip, y, n_q):
+    """``r' - e3`` at s = 0 and s = L, their rates, w(L) and its rate, from the tether part of ``y``.
+
+    ``ends`` is the (6, n_q) map of :meth:`TetherDiscretisation.kernel_arrays`
+    and ``tip`` the row of w(L); the rates use the same maps on q_dot.
+    """
+    u0, u0_dot = _dense_row(ends[0], y, n_q)
+    v0, v0_dot = _dense_row(ends[1], y, n_q)
+    w0, w0_dot = _dense_row(ends[2], y, n_q)
+    uL, uL_dot = _dense_row(ends[3], y, n_q)
+    vL, vL_dot = _dense_row(ends[4], y, n_q)
+    wL, wL_dot = _dense_row(ends[5], y, n_q)
+    w_tip, w_tip_dot = _dense_row(tip, y, n_q)
+    return ((u0, v0, w0), (uL, vL, wL), (u0_dot, v0_dot, w0_dot), (uL_dot, vL_dot, wL_dot), w_tip,
+            w_tip_dot)
+
+
+@jit
+def _dense_row(row, y, n_q):
+    """``row . q`` and ``row . q_dot``, both read from ``y``."""
+    x = z = 0.0
+    for j in range(n_q):
+        x += row[j] * y[24 + j]
+        z += row[j] * y[24 + n_q + j]
+    return x, z
+
+
+@jit
+def point_fields(b_ptr, b_idx, b_val, y, n_q, P, p):
+    """u, v, w, u', v', w' (m, -) and their rates at quadrature point p: two 6-tuples."""
+    u, u_dot = _basis_row(b_ptr, b_idx, b_val, p, y, n_q)
+    v, v_dot = _basis_row(b_ptr, b_idx, b_val, P + p, y, n_q)
+    w, w_dot = _basis_row(b_ptr, b_idx, b_val, 2 * P + p, y, n_q)
+    du, du_dot = _basis_row(b_ptr, b_idx, b_val, 3 * P + p, y, n_q)
+    dv, dv_dot = _basis_row(b_ptr, b_idx, b_val, 4 * P + p, y, n_q)
+    dw, dw_dot = _basis_row(b_ptr, b_idx, b_val, 5 * P + p, y, n_q)
+    return (u, v, w, du, dv, dw), (u_dot, v_dot, w_dot, du_dot, dv_dot, dw_dot)
+
+
+@jit
+def _basis_row(b_ptr, b_idx, b_val, i, y, n_q):
+    """Basis row i times q and times q_dot (both read from ``y``), in one pass over the row."""
+    x = z = 0.0
+    for k in range(b_ptr[i], b_ptr[i + 1]):
+        j = 24 + b_idx[k]
+        x += b_val[k] * y[j]
+        z += b_val[k] * y[j + n_q]
+    return x, z
+
+
+@jit
+def dipole_field_t(mu_M, u, R, RR):
+    """Eq. (23) at one position ``R`` with ``RR = |R|^2`` (T)."""
+    return V.scale(mu_M / (RR * math.sqrt(RR)), V.sub(u, V.scale(3.0 * V.dot(u, R) / RR, R)))
+
+
+@jit
+def dipole_axis_N(u_ECEF, rotation_rate, greenwich_angle, t):
+    """Dipole axis in F_N at time t: Earth-fixed axis turned by the Greenwich angle (-)."""
+    return V.tmv(rot3_t(greenwich_angle + rotation_rate * t), u_ECEF)
+
+
+@jit
+def rotating_frame_terms(w_EN, wd_EN):
+    """``W = [w x]`` and ``A = [w' x] + W W``: ``A r + 2 W r_dot`` is the frame part of eq. (25)."""
+    W = V.skew(w_EN)
+    return W, V.madd(V.skew(wd_EN), V.mm(W, W))
+
+
+@jit
+def pointwise_loads(y, n_q, basis, s, weights, r_A, p_A, uniform, w_EN, wd_EN, u_E, mu_M, k_lorentz,
+                    EA, c, rho, mu, C_EO, f_T_O, has_forcing, slack):
     """Integrand of the tether rows at the quadrature points, weighted, in the basis layout.
 
     ``f = g(R_T) - g(r_A) - uniform + k r' x B - (w' x r + w x (w x r) + 2 w x r_dot) [+ f_T]``
@@ -181,10 +287,14 @@ def pointwise_loads(pos, vel, s, weights, r_A, p_A, uniform, w_EN, wd_EN, u_E, m
 
     Parameters
     ----------
-    pos, vel : (6, P) arrays
-        u, v, w, u', v', w' and their rates at the points.
+    y : (N,) array
+        State; the fields come from its tether part through ``basis``.
+    basis : tuple
+        CSR arrays ``(indptr, indices, data)`` of the (6P, n_q) basis.
     s, weights : (P,) arrays
         Points and quadrature weights (m).
+    C_EO, f_T_O :
+        DCM F_O -> F_E and the manufactured f_T in F_O, (3, P), used if ``has_forcing``.
 
     Returns
     -------
@@ -192,119 +302,90 @@ def pointwise_loads(pos, vel, s, weights, r_A, p_A, uniform, w_EN, wd_EN, u_E, m
         ``[W f_1, W f_2, W f_3, -W T_1/rho, -W T_2/rho, -W T_3/rho]``, ready for
         the transpose of the basis.
     """
+    b_ptr, b_idx, b_val = basis
     P = s.size
     out = np.empty(6 * P)
-    W = skew(w_EN)
-    A = skew(wd_EN) + W @ W
-    rA2 = r_A[0] ** 2 + r_A[1] ** 2 + r_A[2] ** 2
-    gA = mu / (rA2 * math.sqrt(rA2)) * r_A
-    dA = r_A + p_A
+    W, A = rotating_frame_terms(w_EN, wd_EN)
+    rA2 = V.dot(r_A, r_A)
+    gA = V.scale(mu / (rA2 * math.sqrt(rA2)), r_A)
+    dA = V.add(r_A, p_A)
     for p in range(P):
-        r0, r1, r2 = pos[0, p], pos[1, p], s[p] + pos[2, p]
-        v0, v1, v2 = vel[0, p], vel[1, p], vel[2, p]
-        R0, R1, R2 = dA[0] + r0, dA[1] + r1, dA[2] + r2
-        RR = R0 * R0 + R1 * R1 + R2 * R2
-        g = mu / (RR * math.sqrt(RR))
-        f0 = -(g * R0 - gA[0]) - uniform[0] - (A[0, 0] * r0 + A[0, 1] * r1 + A[0, 2] * r2) \
-            - 2.0 * (W[0, 0] * v0 + W[0, 1] * v1 + W[0, 2] * v2)
-        f1 = -(g * R1 - gA[1]) - uniform[1] - (A[1, 0] * r0 + A[1, 1] * r1 + A[1, 2] * r2) \
-            - 2.0 * (W[1, 0] * v0 + W[1, 1] * v1 + W[1, 2] * v2)
-        f2 = -(g * R2 - gA[2]) - uniform[2] - (A[2, 0] * r0 + A[2, 1] * r1 + A[2, 2] * r2) \
-            - 2.0 * (W[2, 0] * v0 + W[2, 1] * v1 + W[2, 2] * v2)
-        du, dv, dw = pos[3, p], pos[4, p], pos[5, p]
+        pos, vel = point_fields(b_ptr, b_idx, b_val, y, n_q, P, p)
+        r = (pos[0], pos[1], s[p] + pos[2])
+        R = V.add(dA, r)
+        RR = V.dot(R, R)
+        f = V.sub(V.sub(gA, V.scale(mu / (RR * math.sqrt(RR)), R)), uniform)
+        f = V.sub(V.sub(f, V.mv(A, r)), V.scale(2.0, V.mv(W, vel[:3])))
+        du, dv, dw = pos[3], pos[4], pos[5]
         if k_lorentz != 0.0:
-            uR = u_E[0] * R0 + u_E[1] * R1 + u_E[2] * R2
-            kk = 3.0 * uR / RR
-            b = mu_M / (RR * math.sqrt(RR))
-            B0, B1, B2 = b * (u_E[0] - kk * R0), b * (u_E[1] - kk * R1), b * (u_E[2] - kk * R2)
-            dr3 = 1.0 + dw
-            f0 += k_lorentz * (dv * B2 - dr3 * B1)
-            f1 += k_lorentz * (dr3 * B0 - du * B2)
-            f2 += k_lorentz * (du * B1 - dv * B0)
+            f = V.add(f, V.scale(k_lorentz, V.cross((du, dv, 1.0 + dw), dipole_field_t(mu_M, u_E, R, RR))))
         if has_forcing:
-            f0 += f_T[0, p]
-            f1 += f_T[1, p]
-            f2 += f_T[2, p]
-        e2 = du * du + dv * dv + dw * (2.0 + dw)
-        norm = math.sqrt(1.0 + e2)
-        strain = e2 / (1.0 + norm)
-        rate = (du * vel[3, p] + dv * vel[4, p] + (1.0 + dw) * vel[5, p]) / norm
-        mag = EA * (strain + c * rate)
-        if slack and mag < 0.0:
-            mag = 0.0  # a tether cannot push (see tension())
-        k = -weights[p] * mag / (norm * rho)
+            f = V.add(f, V.mv(C_EO, (f_T_O[0, p], f_T_O[1, p], f_T_O[2, p])))
+        force, norm, _ = axial_force(EA, c, du, dv, dw, vel[3], vel[4], vel[5], slack)
         wp = weights[p]
-        out[p], out[P + p], out[2 * P + p] = wp * f0, wp * f1, wp * f2
+        k = -wp * force / (norm * rho)  # -W T / rho, T = force r' / |r'|
+        out[p], out[P + p], out[2 * P + p] = wp * f[0], wp * f[1], wp * f[2]
         out[3 * P + p], out[4 * P + p], out[5 * P + p] = k * du, k * dv, k * (1.0 + dw)
     return out
 
 
 @jit
+def _field(a, S, j, p):
+    """``(a_u S_u, a_v S_v, a_w S_w)`` at point p with the time functions' derivative j."""
+    return (a[0][j] * S[0, p], a[1][j] * S[1, p], a[2][j] * S[2, p])
+
+
+@jit
 def manufactured_tether_forcing(a, Sv, Ss, Sss, s, w_EN, wd_EN, r_A, p_A, uniform, u_E, mu_M,
-                                k_lorentz, EA, c, rho, mu):
-    """f_T of eq. (67) for separable fields ``a_k(t) S_k(s)``, F_E* components (m/s^2).
+                                k_lorentz, EA, c, rho, mu, C_EO):
+    """f_T of eq. (67) for separable fields ``a_k(t) S_k(s)``, in F_O components (m/s^2).
 
     ``f_T = r'' - [g(R_T) - g(r_A)] - (1/rho) dT/ds - (i/rho) r' x B + T(0)/m_A + p_A''``
     with ``r''`` the inertial acceleration of eq. (25) and the tension gradient
-    ``dT/ds`` of eq. (20) differentiated analytically along the fields.
+    ``dT/ds`` of eq. (20) differentiated analytically along the fields. The
+    vectors are built in F_E* and turned to F_O by ``C_EO`` (F_O -> F_E*).
 
     Parameters
     ----------
-    a : (3, 3) array
+    a : (3, 3) array or tuple of rows
         Time functions of u*, v*, w* and their first two derivatives.
     Sv, Ss, Sss : (3, P) arrays
         Spatial functions and their first two arc-length derivatives.
-    uniform : (3,) array
+    uniform : tuple
         T*(0)/m_A + p_A''* (m/s^2).
+
+    Returns
+    -------
+    (3, P) array
     """
     P = s.size
-    W = skew(w_EN)
-    A = skew(wd_EN) + W @ W
-    rA2 = r_A[0] ** 2 + r_A[1] ** 2 + r_A[2] ** 2
-    gA = r_A / (rA2 * math.sqrt(rA2))
-    dA = r_A + p_A
-    f = np.empty((3, P))
-    r, r_t, r1, r2, rd1, rd2 = np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3)
+    W, A = rotating_frame_terms(w_EN, wd_EN)
+    rA2 = V.dot(r_A, r_A)
+    gA = V.div(r_A, rA2 * math.sqrt(rA2))  # g(r_A) / (-mu)
+    dA = V.add(r_A, p_A)
+    f_O = np.empty((3, P))
     for p in range(P):
-        for k in range(3):
-            r[k] = a[k, 0] * Sv[k, p]
-            r_t[k] = a[k, 1] * Sv[k, p]
-            r1[k] = a[k, 0] * Ss[k, p]
-            r2[k] = a[k, 0] * Sss[k, p]
-            rd1[k] = a[k, 1] * Ss[k, p]
-            rd2[k] = a[k, 1] * Sss[k, p]
-        r[2] += s[p]
-        r1[2] += 1.0
-        # dT/ds = EA [(eps_s + c eps_dot_s) tau + (eps + c eps_dot) tau_s], in scalars (no temporaries)
+        r = V.add(_field(a, Sv, 0, p), (0.0, 0.0, s[p]))
+        r1 = V.add(_field(a, Ss, 0, p), (0.0, 0.0, 1.0))
+        r2, rd1, rd2 = _field(a, Sss, 0, p), _field(a, Ss, 1, p), _field(a, Sss, 1, p)
+        # dT/ds = EA [(eps_s + c eps_dot_s) tau + (eps + c eps_dot) tau_s]
         e2 = r1[0] * r1[0] + r1[1] * r1[1] + (r1[2] - 1.0) * (r1[2] + 1.0)
         norm = math.sqrt(1.0 + e2)
-        strain = e2 / (1.0 + norm)
-        strain_s = (r1[0] * r2[0] + r1[1] * r2[1] + r1[2] * r2[2]) / norm
-        rate = (r1[0] * rd1[0] + r1[1] * rd1[1] + r1[2] * rd1[2]) / norm
-        rate_s = (r2[0] * rd1[0] + r2[1] * rd1[1] + r2[2] * rd1[2] + r1[0] * rd2[0] + r1[1] * rd2[1]
-                  + r1[2] * rd2[2]) / norm - strain_s * rate / norm
-        mag = EA * (strain + c * rate)
-        mag_s = EA * (strain_s + c * rate_s)
-        R0, R1, R2 = dA[0] + r[0], dA[1] + r[1], dA[2] + r[2]
-        RR = R0 * R0 + R1 * R1 + R2 * R2
-        g = 1.0 / (RR * math.sqrt(RR))
-        R = (R0, R1, R2)
-        for k in range(3):
-            tau = r1[k] / norm
-            tau_s = (r2[k] - tau * strain_s) / norm
-            dT = mag_s * tau + mag * tau_s
-            acc = (a[k, 2] * Sv[k, p] + A[k, 0] * r[0] + A[k, 1] * r[1] + A[k, 2] * r[2]
-                   + 2.0 * (W[k, 0] * r_t[0] + W[k, 1] * r_t[1] + W[k, 2] * r_t[2]))  # eq. (25)
-            f[k, p] = acc + mu * (g * R[k] - gA[k]) - dT / rho + uniform[k]
+        strain_s = V.dot(r1, r2) / norm
+        rate = V.dot(r1, rd1) / norm
+        rate_s = (V.dot(r2, rd1) + V.dot(r1, rd2)) / norm - strain_s * rate / norm
+        tau = V.div(r1, norm)
+        tau_s = V.div(V.sub(r2, V.scale(strain_s, tau)), norm)
+        dT = V.add(V.scale(EA * (strain_s + c * rate_s), tau), V.scale(EA * (e2 / (1.0 + norm) + c * rate), tau_s))
+        acc = V.add(V.add(_field(a, Sv, 2, p), V.mv(A, r)), V.scale(2.0, V.mv(W, _field(a, Sv, 1, p))))  # eq. (25)
+        R = V.add(dA, r)
+        RR = V.dot(R, R)
+        gravity = V.scale(mu, V.sub(V.scale(1.0 / (RR * math.sqrt(RR)), R), gA))  # -(g(R_T) - g(r_A))
+        f = V.add(V.sub(V.add(acc, gravity), V.div(dT, rho)), uniform)
         if k_lorentz != 0.0:
-            uR = u_E[0] * R0 + u_E[1] * R1 + u_E[2] * R2
-            kk = 3.0 * uR / RR
-            b = mu_M * g
-            B0, B1, B2 = b * (u_E[0] - kk * R0), b * (u_E[1] - kk * R1), b * (u_E[2] - kk * R2)
-            f[0, p] -= k_lorentz * (r1[1] * B2 - r1[2] * B1)
-            f[1, p] -= k_lorentz * (r1[2] * B0 - r1[0] * B2)
-            f[2, p] -= k_lorentz * (r1[0] * B1 - r1[1] * B0)
-    return f
+            f = V.sub(f, V.scale(k_lorentz, V.cross(r1, dipole_field_t(mu_M, u_E, R, RR))))
+        f_O[0, p], f_O[1, p], f_O[2, p] = V.tmv(C_EO, f)
+    return f_O
 
 
 @jit
@@ -319,27 +400,92 @@ def manufactured_forcing(a, lib, lib_dd, Sv, Ss, Sss, Sv_end, Ss_end, s, y_glob,
     ``lib_dd = (alpha*'', beta*'')``, spatial tables at the quadrature points
     (``Sv, Ss, Sss``: (3, P)) and at s = 0, L (``Sv_end, Ss_end``: (3, 2)).
     """
-    elements = y_glob[0:6]
-    l, h, r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN = tether_frame(elements, lib, mu)
-    end_q = (a[:, 0:1] * Ss_end).T.copy()
-    end_qd = (a[:, 1:2] * Ss_end).T.copy()
-    T0, TL = end_tensions(end_q, end_qd, EA, c, False)
-    r_L = L + a[2, 0] * Sv_end[2, 1]
-    r_L_dot = a[2, 1] * Sv_end[2, 1]
-    r_L_ddot = a[2, 2] * Sv_end[2, 1]
+    l, h, r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN = frames_t(y_glob[0:6], lib, mu)
+    T0, TL = end_tensions(_field(a, Ss_end, 0, 0), _field(a, Ss_end, 0, 1), _field(a, Ss_end, 1, 0),
+                          _field(a, Ss_end, 1, 1), EA, c, False)
+    r_L = L + a[2][0] * Sv_end[2, 1]
+    r_L_dot = a[2][1] * Sv_end[2, 1]
+    r_L_ddot = a[2][2] * Sv_end[2, 1]
     r_A, a_D, wdA, wdB, C_EA, p_A, pA_dd, r_B, B_L, w_ON, wd_ON, w_EN = body_chain(
         r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, y_glob[6:10], y_glob[10:13], y_glob[13:17],
-        y_glob[17:20], r_L, r_L_dot, T0, TL, mu, mA, mB, IA, IB, pA_body, pB_body,
+        y_glob[17:20], r_L, r_L_dot, T0, TL, mu, mA, mB, V.vec(IA), V.vec(IB), V.vec(pA_body), V.vec(pB_body),
         force_on_orbit, tether_torques, gravity_gradient, osculating_frame,
     )
     beta, ad, bd = lib[1], lib[2], lib[3]
-    B_L_required = np.array([
-        r_L * (lib_dd[0] * math.cos(beta) - ad * bd * math.sin(beta)), r_L * lib_dd[1], r_L_ddot,
-    ])  # NOTES.md item 8
-    wd_EN = omega_dot_EN(wd_ON, w_ON, w_EO, lib, lib_dd[0], lib_dd[1])
-    f_T = manufactured_tether_forcing(a, Sv, Ss, Sss, s, w_EN, wd_EN, r_A, p_A, a_D + pA_dd,
-                                      C_EN @ u_N, mu_M, k_lorentz, EA, c, rho, mu)
-    return C_EO.T @ f_T, C_EO.T @ (B_L_required - B_L)
+    B_L_required = (r_L * (lib_dd[0] * math.cos(beta) - ad * bd * math.sin(beta)), r_L * lib_dd[1],
+                    r_L_ddot)  # NOTES.md item 8
+    wd_EN = omega_dot_EN_t(wd_ON, w_ON, w_EO, lib, lib_dd[0], lib_dd[1])
+    f_T_O = manufactured_tether_forcing(a, Sv, Ss, Sss, s, w_EN, wd_EN, r_A, p_A, V.add(a_D, pA_dd),
+                                        V.mv(C_EN, u_N), mu_M, k_lorentz, EA, c, rho, mu, C_EO)
+    return f_T_O, V.array(V.tmv(C_EO, V.sub(B_L_required, B_L)))
+
+
+@jit
+def harmonic_t(h, t):
+    """``A sin(omega t)`` (``h = (A, omega, 1)``) or ``A cos(omega t)`` (``h = (A, omega, 0)``) and its two rates."""
+    A, w = h[0], h[1]
+    if h[2] != 0.0:
+        return A * math.sin(w * t), A * w * math.cos(w * t), -A * w**2 * math.sin(w * t)
+    return A * math.cos(w * t), -A * w * math.sin(w * t), -A * w**2 * math.cos(w * t)
+
+
+@jit
+def harmonic_forcing(t, harmonics, Sv, Ss, Sss, Sv_end, Ss_end, s, y, prm, dip):
+    """:func:`manufactured_forcing` at time t for harmonic time functions, in one compiled call.
+
+    Parameters
+    ----------
+    t : float
+        Time (s).
+    harmonics : (5, 3) array
+        ``(A, omega, 1 for sin or 0 for cos)`` (m or rad, rad/s, -) of a_u, a_v,
+        a_w, alpha* and beta* (see :func:`harmonic_t`).
+    Sv, Ss, Sss, Sv_end, Ss_end, s :
+        Spatial tables and points as for :func:`manufactured_forcing`.
+    y : (N,) array
+        State; only its 24 globals are read.
+    prm, dip : tuples
+        The model's parameters, as for :func:`equations`.
+
+    Returns
+    -------
+    f_T_O : (3, P) array
+    f_L_O : (3,) array
+        As :func:`manufactured_forcing` (m/s^2).
+    """
+    a = (harmonic_t(harmonics[0], t), harmonic_t(harmonics[1], t), harmonic_t(harmonics[2], t))
+    alpha, beta = harmonic_t(harmonics[3], t), harmonic_t(harmonics[4], t)
+    L, EA, c, rho, slack, mu, mA, mB, IA, IB, pA, pB, force_on_orbit, tether_torques, gravity_gradient, osc = prm
+    mu_M, u_ECEF, rot_rate, greenwich, current = dip
+    k_lorentz = current / rho if mu_M != 0.0 else 0.0
+    return manufactured_forcing(
+        a, (alpha[0], beta[0], alpha[1], beta[1]), (alpha[2], beta[2]), Sv, Ss, Sss, Sv_end, Ss_end, s, y, L,
+        dipole_axis_N(u_ECEF, rot_rate, greenwich, t), mu_M, k_lorentz, EA, c, rho, mu, mA, mB, IA, IB, pA, pB,
+        force_on_orbit, tether_torques, gravity_gradient, osc,
+    )
+
+
+@jit
+def _model(t, y, yp, use_yp, disc, prm, dip, f_T_O, f_L_O, has_forcing):
+    """What :func:`equations` and :func:`residual` share: ``(g_dot, weighted integrand, B_L3)``."""
+    n_q, ends, tip, tip_row, b_ptr, b_idx, b_val, bt_ptr, bt_idx, bt_val, s, weights = disc
+    L, EA, c, rho, slack, mu, mA, mB, IA, IB, pA, pB, force_on_orbit, tether_torques, gravity_gradient, osc = prm
+    mu_M, u_ECEF, rot_rate, greenwich, current = dip
+    slope0, slopeL, rate0, rateL, w_L, w_L_dot = end_fields(ends, tip, y, n_q)
+    T0, TL = end_tensions(slope0, slopeL, rate0, rateL, EA, c, slack)
+    pA_body = V.vec(pA)
+    g_dot, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, r_A, a_D, C_EA, p_A, B_L = global_rates(
+        y, T0, TL, L + w_L, w_L_dot, f_L_O, mu, mA, mB, V.vec(IA), V.vec(IB), pA_body, V.vec(pB),
+        force_on_orbit, tether_torques, gravity_gradient, osc,
+    )
+    src = yp if use_yp else g_dot
+    wd_EN = omega_dot_EN_t(wd_ON, w_ON, w_EO, y[20:24], src[22], src[23])
+    pA_dd = attachment_acceleration(C_EA, (src[10], src[11], src[12]), (y[10], y[11], y[12]), pA_body)
+    k_lorentz = current / rho if mu_M != 0.0 else 0.0
+    u_E = V.mv(C_EN, dipole_axis_N(u_ECEF, rot_rate, greenwich, t))
+    g = pointwise_loads(y, n_q, (b_ptr, b_idx, b_val), s, weights, r_A, p_A, V.add(a_D, pA_dd), w_EN, wd_EN,
+                        u_E, mu_M, k_lorentz, EA, c, rho, mu, C_EO, f_T_O, has_forcing, slack)
+    return g_dot, g, B_L[2]
 
 
 @jit
@@ -371,51 +517,24 @@ def equations(t, y, yp, use_yp, disc, prm, dip, f_T_O, f_L_O, has_forcing):
     load : (n_q,) array
         Right-hand side of the tether rows, the tip row holding B_L3 (eq. 38).
     """
-    n_q, ends, tip, tip_row, b_ptr, b_idx, b_val, bt_ptr, bt_idx, bt_val, s, weights = disc
-    L, EA, c, rho, slack, mu, mA, mB, IA, IB, pA, pB, force_on_orbit, tether_torques, gravity_gradient, osc = prm
-    mu_M, u_ECEF, rot_rate, greenwich, current = dip
-    q = np.ascontiguousarray(y[24:24 + n_q])
-    q_dot = np.ascontiguousarray(y[24 + n_q:24 + 2 * n_q])
-    end_q = (ends @ q).reshape(2, 3)
-    end_qd = (ends @ q_dot).reshape(2, 3)
-    r_L = L + tip @ q
-    r_L_dot = tip @ q_dot
-    g_dot, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, r_A, a_D, C_EA, p_A, B_L = global_rates(
-        y[0:24], end_q, end_qd, r_L, r_L_dot, f_L_O, EA, c, slack, mu, mA, mB, IA, IB, pA, pB,
-        force_on_orbit, tether_torques, gravity_gradient, osc,
-    )
-    if use_yp:
-        add, bdd, wdA = yp[22], yp[23], yp[10:13]
-    else:
-        add, bdd, wdA = g_dot[22], g_dot[23], g_dot[10:13]
-    wd_EN = omega_dot_EN(wd_ON, w_ON, w_EO, y[20:24], add, bdd)
-    wA = y[10:13]
-    pA_dd = C_EA @ (cross(wdA, pA) + cross(wA, cross(wA, pA)))
-
-    # fields at the quadrature points: u, v, w, u', v', w' of q and of q_dot
-    fq, fqd = csr_matvec2(b_ptr, b_idx, b_val, q, q_dot)
-    P = s.size
-    theta = greenwich + rot_rate * t
-    cth, sth = math.cos(theta), math.sin(theta)
-    u_N = np.array([cth * u_ECEF[0] - sth * u_ECEF[1], sth * u_ECEF[0] + cth * u_ECEF[1], u_ECEF[2]])
-    k_lorentz = current / rho if mu_M != 0.0 else 0.0
-    f_T = C_EO @ f_T_O if has_forcing else f_T_O
-    g = pointwise_loads(fq.reshape(6, P), fqd.reshape(6, P), s, weights, r_A, p_A, a_D + pA_dd, w_EN,
-                        wd_EN, C_EN @ u_N, mu_M, k_lorentz, EA, c, rho, mu, f_T, has_forcing, slack)
-    load = csr_matvec(bt_ptr, bt_idx, bt_val, g)  # weak form: basis^T (weighted integrand)
-    load[tip_row] = B_L[2]
+    g_dot, g, B_L3 = _model(t, y, yp, use_yp, disc, prm, dip, f_T_O, f_L_O, has_forcing)
+    n_q, tip_row, bt_ptr, bt_idx, bt_val = disc[0], disc[3], disc[7], disc[8], disc[9]
+    load = np.empty(n_q)
+    for i in range(n_q):  # weak form: basis^T (weighted integrand)
+        load[i] = csr_row_dot(bt_ptr, bt_idx, bt_val, i, g, 0)
+    load[tip_row] = B_L3
     return g_dot, load
 
 
 @jit
 def residual(t, y, yp, res, disc, mass, prm, dip, f_T_O, f_L_O, has_forcing):
     """Residual form ``0 = R(t, y, y')`` written into ``res``; ``mass`` is the CSR triple of M."""
-    g_dot, load = equations(t, y, yp, True, disc, prm, dip, f_T_O, f_L_O, has_forcing)
-    n_q = disc[0]
+    g_dot, g, B_L3 = _model(t, y, yp, True, disc, prm, dip, f_T_O, f_L_O, has_forcing)
+    n_q, tip_row, bt_ptr, bt_idx, bt_val = disc[0], disc[3], disc[7], disc[8], disc[9]
     m_ptr, m_idx, m_val = mass
-    m_qdd = csr_matvec(m_ptr, m_idx, m_val, np.ascontiguousarray(yp[24 + n_q:24 + 2 * n_q]))
     for i in range(24):
         res[i] = yp[i] - g_dot[i]
     for i in range(n_q):
+        load = B_L3 if i == tip_row else csr_row_dot(bt_ptr, bt_idx, bt_val, i, g, 0)
         res[24 + i] = yp[24 + i] - y[24 + n_q + i]
-        res[24 + n_q + i] = m_qdd[i] - load[i]
+        res[24 + n_q + i] = csr_row_dot(m_ptr, m_idx, m_val, i, yp, 24 + n_q) - load

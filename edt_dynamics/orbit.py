@@ -11,8 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import vec3 as V
 from ._jit import jit
-from .frames import C_ON_from_elements
+from .frames import C_ON_t
 
 
 @dataclass(frozen=True)
@@ -46,8 +47,8 @@ class OrbitKinematics:
 
 
 @jit
-def kepler_frame(elements: np.ndarray, mu: float):
-    """Compiled core of :func:`orbit_kinematics`: ``(l, h, r, C_ON, w, w_dot)``.
+def kepler_frame_t(elements, mu: float):
+    """Compiled core of :func:`orbit_kinematics`: ``(l, h, r, C_ON, w, w_dot)``, C_ON a tuple of rows.
 
     ``w = h / r^2`` (eq. 5) and ``w_dot = -2 mu e sin(nu) / r^3`` (eq. 6) are
     the o2 components of omega_{O/N} and its derivative.
@@ -56,7 +57,14 @@ def kepler_frame(elements: np.ndarray, mu: float):
     l = a * (1.0 - e * e)
     h = math.sqrt(mu * l)
     r = l / (1.0 + e * math.cos(nu))
-    return l, h, r, C_ON_from_elements(raan, inc, argp, nu), h / (r * r), -2.0 * mu * e * math.sin(nu) / r**3
+    return l, h, r, C_ON_t(raan, inc, argp, nu), h / (r * r), -2.0 * mu * e * math.sin(nu) / r**3
+
+
+@jit
+def kepler_frame(elements: np.ndarray, mu: float):
+    """:func:`kepler_frame_t` with C_ON as a (3, 3) array."""
+    l, h, r, C_ON, w, wdot = kepler_frame_t(elements, mu)
+    return l, h, r, V.matrix(C_ON), w, wdot
 
 
 def orbit_kinematics(elements: np.ndarray, mu: float) -> OrbitKinematics:
@@ -73,6 +81,24 @@ def gauss_rates(elements: np.ndarray, a_D_O: np.ndarray, kin: OrbitKinematics) -
     """Gauss's variational equations (7)-(12); see :func:`gauss_equations`."""
     return gauss_equations(np.asarray(elements, dtype=float), np.asarray(a_D_O, dtype=float),
                            kin.l, kin.h, kin.r)
+
+
+@jit
+def gauss_equations_t(elements, a_D_O, l: float, h: float, r: float):
+    """Tuple form of :func:`gauss_equations` (``a_D_O`` any 3-sequence)."""
+    a, e, inc, argp, nu = elements[0], elements[1], elements[3], elements[4], elements[5]
+    aD1, aD2, aD3 = a_D_O[0], a_D_O[1], a_D_O[2]
+    snu, cnu = math.sin(nu), math.cos(nu)
+    su, cu = math.sin(argp + nu), math.cos(argp + nu)
+    sI = math.sin(inc)
+    a_dot = 2.0 * a * a / h * (e * snu * aD3 + l / r * aD1)
+    e_dot = (l * snu * aD3 + ((l + r) * cnu + r * e) * aD1) / h
+    inc_dot = r * cu * aD2 / h
+    raan_dot = r * su * aD2 / (h * sI)
+    in_plane = (-l * cnu * aD3 + (l + r) * snu * aD1) / (h * e)
+    argp_dot = in_plane - r * su * math.cos(inc) * aD2 / (h * sI)
+    nu_dot = h / (r * r) - in_plane
+    return a_dot, e_dot, raan_dot, inc_dot, argp_dot, nu_dot
 
 
 @jit
@@ -94,19 +120,9 @@ def gauss_equations(elements: np.ndarray, a_D_O: np.ndarray, l: float, h: float,
     (6,) array
         Time derivatives of the elements.
     """
-    a, e, inc, argp, nu = elements[0], elements[1], elements[3], elements[4], elements[5]
-    aD1, aD2, aD3 = a_D_O[0], a_D_O[1], a_D_O[2]
-    snu, cnu = math.sin(nu), math.cos(nu)
-    su, cu = math.sin(argp + nu), math.cos(argp + nu)
-    sI = math.sin(inc)
-    a_dot = 2.0 * a * a / h * (e * snu * aD3 + l / r * aD1)
-    e_dot = (l * snu * aD3 + ((l + r) * cnu + r * e) * aD1) / h
-    inc_dot = r * cu * aD2 / h
-    raan_dot = r * su * aD2 / (h * sI)
-    in_plane = (-l * cnu * aD3 + (l + r) * snu * aD1) / (h * e)
-    argp_dot = in_plane - r * su * math.cos(inc) * aD2 / (h * sI)
-    nu_dot = h / (r * r) - in_plane
-    return np.array([a_dot, e_dot, raan_dot, inc_dot, argp_dot, nu_dot])
+    out = np.empty(6)
+    out[0], out[1], out[2], out[3], out[4], out[5] = gauss_equations_t(elements, a_D_O, l, h, r)
+    return out
 
 
 def position_velocity_N(elements: np.ndarray, mu: float) -> tuple[np.ndarray, np.ndarray]:
