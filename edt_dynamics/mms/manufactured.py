@@ -28,7 +28,7 @@ import numpy as np
 
 from .. import state as S
 from ..initial import initial_elements, initial_globals
-from ..kernels import manufactured_forcing
+from ..kernels import harmonic_forcing, manufactured_forcing
 from ..orbit import orbit_kinematics
 
 # f(t) -> (value, first derivative, second derivative)
@@ -37,13 +37,28 @@ TimeFunction = Callable[[float], tuple[float, float, float]]
 SpaceFunction = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
 
 
+@dataclass(frozen=True)
+class Harmonic:
+    """``A sin(omega t)`` (``phase == "sin"``) or ``A cos(omega t)`` with its derivatives: a TimeFunction.
+
+    A class rather than a closure so that :class:`ManufacturedForcing` can
+    hand its parameters to the compiled forcing.
+    """
+
+    amplitude: float
+    omega: float
+    phase: str
+
+    def __call__(self, t: float) -> tuple[float, float, float]:
+        A, w = self.amplitude, self.omega
+        if self.phase == "sin":
+            return A * math.sin(w * t), A * w * math.cos(w * t), -A * w**2 * math.sin(w * t)
+        return A * math.cos(w * t), -A * w * math.sin(w * t), -A * w**2 * math.cos(w * t)
+
+
 def harmonic(amplitude: float, omega: float, phase: str) -> TimeFunction:
     """``A sin(omega t)`` or ``A cos(omega t)`` with its derivatives."""
-    if phase == "sin":
-        return lambda t: (amplitude * math.sin(omega * t), amplitude * omega * math.cos(omega * t),
-                          -amplitude * omega**2 * math.sin(omega * t))
-    return lambda t: (amplitude * math.cos(omega * t), -amplitude * omega * math.sin(omega * t),
-                      -amplitude * omega**2 * math.cos(omega * t))
+    return Harmonic(amplitude, omega, phase)
 
 
 def sine_modes(L: float, modes: tuple[int, ...]) -> SpaceFunction:
@@ -141,6 +156,10 @@ class ManufacturedForcing:
     def __init__(self, solution: ManufacturedSolution):
         self.solution = solution
         self._tables: dict[int, tuple] = {}
+        funcs = (*solution.time, solution.alpha, solution.beta)
+        # harmonic time functions are evaluated inside one compiled call (no Python per evaluation)
+        self._harmonics = (np.array([(f.amplitude, f.omega, f.phase == "sin") for f in funcs], dtype=float)
+                           if all(isinstance(f, Harmonic) for f in funcs) else None)
 
     def _spatial_tables(self, model):
         """S, S', S'' at the quadrature points and S, S' at the ends (cached per model)."""
@@ -154,6 +173,9 @@ class ManufacturedForcing:
         return self._tables[key]
 
     def __call__(self, t: float, model, y: np.ndarray):
+        if self._harmonics is not None:
+            return harmonic_forcing(t, self._harmonics, *self._spatial_tables(model), model.s_quad, y, model._prm,
+                                    model._dip)
         sol = self.solution
         lib, alpha_dd, beta_dd = sol.libration(t)
         a = np.array([f(t) for f in sol.time])
