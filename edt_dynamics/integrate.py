@@ -16,6 +16,8 @@ losing accuracy; :meth:`Integrator.restart` re-initialises at a discontinuity
 
 from __future__ import annotations
 
+import math
+import os
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -77,6 +79,65 @@ class Integrator:
         raise NotImplementedError
 
 
+def _import_ida():
+    """sksundae's IDA class, with its OpenMP runtime limited to one thread.
+
+    SuperLU_MT runs its factorisation as an OpenMP loop over its ``nthreads``
+    (1 here) without a ``num_threads`` clause, so the OpenMP runtime bundled
+    with sksundae (libgomp) starts a team of one thread per core anyway; the
+    extra threads only join the barrier and then spin. On a busy machine every
+    factorisation waits for a descheduled thread: an MMS level at N_e = 2 took
+    0.29 s instead of 0.04 s on a loaded 2-core machine. libgomp reads
+    ``OMP_NUM_THREADS`` once, when sksundae first loads it; a value the user
+    set is kept.
+    """
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    from sksundae.ida import IDA
+
+    return IDA
+
+
+class _StepCounter:
+    """The residual that IDA calls, counting IDA's accepted steps from the times it is called at.
+
+    sksundae 1.2 does not report IDA's step count. Counting ``onestep`` calls
+    instead costs ~10 us a step in sksundae's glue (a ``normal`` call takes all
+    the steps to an output time inside SUNDIALS), and it over-counts: after an
+    output time IDA's next ``onestep`` call hands back the step already taken.
+    IDA evaluates the residual only at the time t_n + h of the step it
+    attempts (the Jacobian's differences use that time too); a rejected
+    attempt is retried from t_n with a smaller h, and an accepted one is
+    followed by one at a later time. So each rise of the attempted time marks
+    one accepted step, and the last attempt before IDA returns successfully
+    was accepted.
+    """
+
+    def __init__(self, residual):
+        self.residual = residual
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the attempts (at a restart)."""
+        self.rises = 0
+        self.last = math.inf
+
+    def __call__(self, t, y, yp, res):
+        if t > self.last:
+            self.rises += 1
+        self.last = t
+        self.residual(t, y, yp, res)
+
+    @property
+    def attempted(self) -> bool:
+        """IDA has attempted a step since the last reset."""
+        return self.last < math.inf
+
+    @property
+    def accepted(self) -> int:
+        """Steps accepted since the last reset, once IDA has returned successfully."""
+        return self.rises + self.attempted
+
+
 #: IDA objects that were initialised but could not be stepped before release.
 #: sksundae 1.2 crashes (SuperLU_MT free) when an IDA object that was
 #: initialised but never stepped is deallocated; see IDAIntegrator.__del__.
@@ -100,19 +161,21 @@ class IDAIntegrator(Integrator):
 
     def __init__(self, model, rtol: float, atol: float, max_step: float = 0.0):
         super().__init__(model, rtol, atol, max_step)
-        from sksundae.ida import IDA
-
         from .jacobian import ColouredJacobian
+
+        IDA = _import_ida()
 
         self.sparsity = model.jacobian_sparsity()
         self.jacobian = ColouredJacobian(model, self.sparsity)
+        self._steps = _StepCounter(model.residual)
         common = dict(rtol=rtol, atol=atol, max_step=max_step, max_num_steps=100_000)
         with warnings.catch_warnings():
             # sksundae notes that its own sparse FD Jacobian is replaced by ours: intended.
             warnings.filterwarnings("ignore", message="Custom sparse Jacobian", category=UserWarning)
-            self._solver = IDA(model.residual, linsolver="sparse", sparsity=self.jacobian.pattern,
+            self._solver = IDA(self._steps, linsolver="sparse", sparsity=self.jacobian.pattern,
                                jacfn=self.jacobian, **common)
         self._n_rhs0 = model.n_rhs
+        self._nsteps0 = 0
 
     def _collect(self) -> None:
         self.work.nfev = self.model.n_rhs - self._n_rhs0
@@ -126,25 +189,21 @@ class IDAIntegrator(Integrator):
             raise IntegrationError(f"IDA could not start at t = {t:g} s: {res.message}")
         self._collect()
         self._fresh = True
+        self._steps.reset()
+        self._nsteps0 = self.work.nsteps
         self.work.nrestarts += 1
         self.t, self.y = float(t), np.array(y, dtype=float)
-        self._t_internal = self.t
         self.work.wall_s += time.perf_counter() - start
 
     def advance(self, t: float) -> np.ndarray:
         if t < self.t:
             raise ValueError(f"cannot integrate backwards from {self.t} to {t}")
         start = time.perf_counter()
-        while self._t_internal < t:
-            res = self._solver.step(t, method="onestep")
-            if not res.success:
-                raise IntegrationError(f"IDA failed at t = {float(np.atleast_1d(res.t)[0]):.9g} s: {res.message}")
-            self._t_internal = float(np.atleast_1d(res.t)[0])
-            self._fresh = False
-            self.work.nsteps += 1
-        res = self._solver.step(t, method="normal")  # interpolates inside the last step
+        res = self._solver.step(t, method="normal")  # steps past t, then interpolates inside the last step
+        self._fresh = not self._steps.attempted
         if not res.success:
-            raise IntegrationError(f"IDA output at t = {t:g} s failed: {res.message}")
+            raise IntegrationError(f"IDA failed at t = {float(np.atleast_1d(res.t)[0]):.9g} s: {res.message}")
+        self.work.nsteps = self._nsteps0 + self._steps.accepted
         self._collect()
         self.t, self.y = float(t), np.array(np.atleast_2d(res.y)[0])
         self.work.wall_s += time.perf_counter() - start

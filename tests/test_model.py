@@ -139,3 +139,22 @@ def test_current_change_restarts_and_is_applied():
     assert sim.integrator.work.nrestarts == restarts + 1
     with pytest.raises(ValueError, match="current"):
         sim.set_current(float("nan"))
+
+
+def test_ida_step_count_is_exact_across_output_times():
+    """nsteps (read off the residual times) equals the number of IDA's own one-step returns.
+
+    The output times between do not change IDA's steps (no tstop), so a run
+    with twelve outputs must count the steps of one uninterrupted run.
+    """
+    cfg = SimulationConfig().replace(discretization={"num_elements": 2})
+    sim = Simulation(cfg)
+    for t in np.linspace(5.0, 60.0, 12):
+        sim.advance(t)
+    reference = Simulation(cfg)  # kept alive: its release would take a step (IDAIntegrator.__del__)
+    solver = reference.integrator._solver
+    steps, t = 0, 0.0
+    while t < 60.0:
+        t = solver.step(60.0, method="onestep").t
+        steps += 1
+    assert sim.integrator.work.nsteps == steps > 50
