@@ -518,23 +518,30 @@ def equations(t, y, yp, use_yp, disc, prm, dip, f_T_O, f_L_O, has_forcing):
         Right-hand side of the tether rows, the tip row holding B_L3 (eq. 38).
     """
     g_dot, g, B_L3 = _model(t, y, yp, use_yp, disc, prm, dip, f_T_O, f_L_O, has_forcing)
+    return g_dot, tether_load(disc, g, B_L3)
+
+
+@jit
+def tether_load(disc, g, B_L3):
+    """Right-hand side of the tether rows: the weak form's test rows (basis^T) applied to the weighted
+    integrand ``g`` of :func:`pointwise_loads`, the tip row holding B_L3 (eq. 38)."""
     n_q, tip_row, bt_ptr, bt_idx, bt_val = disc[0], disc[3], disc[7], disc[8], disc[9]
     load = np.empty(n_q)
-    for i in range(n_q):  # weak form: basis^T (weighted integrand)
+    for i in range(n_q):
         load[i] = csr_row_dot(bt_ptr, bt_idx, bt_val, i, g, 0)
     load[tip_row] = B_L3
-    return g_dot, load
+    return load
 
 
 @jit
 def residual(t, y, yp, res, disc, mass, prm, dip, f_T_O, f_L_O, has_forcing):
     """Residual form ``0 = R(t, y, y')`` written into ``res``; ``mass`` is the CSR triple of M."""
     g_dot, g, B_L3 = _model(t, y, yp, True, disc, prm, dip, f_T_O, f_L_O, has_forcing)
-    n_q, tip_row, bt_ptr, bt_idx, bt_val = disc[0], disc[3], disc[7], disc[8], disc[9]
+    load = tether_load(disc, g, B_L3)
+    n_q = disc[0]
     m_ptr, m_idx, m_val = mass
     for i in range(24):
         res[i] = yp[i] - g_dot[i]
     for i in range(n_q):
-        load = B_L3 if i == tip_row else csr_row_dot(bt_ptr, bt_idx, bt_val, i, g, 0)
         res[24 + i] = yp[24 + i] - y[24 + n_q + i]
-        res[24 + n_q + i] = csr_row_dot(m_ptr, m_idx, m_val, i, yp, 24 + n_q) - load
+        res[24 + n_q + i] = csr_row_dot(m_ptr, m_idx, m_val, i, yp, 24 + n_q) - load[i]
