@@ -66,6 +66,12 @@ def _greedy_colours(indptr, indices, n_rows, order):
     return colours
 
 
+def _split_by(labels: np.ndarray, n: int) -> list[np.ndarray]:
+    """Indices of each label 0..n-1, ascending within a label (``np.nonzero(labels == c)[0]`` for every c at once)."""
+    order = np.argsort(labels, kind="stable")
+    return np.split(order, np.cumsum(np.bincount(labels, minlength=n))[:-1])
+
+
 class ColouredJacobian:
     """IDA ``jacfn`` for the model's residual, filling the CSC data of ``pattern``.
 
@@ -93,8 +99,8 @@ class ColouredJacobian:
         indptr, indices = self.pattern.indptr, self.pattern.indices
         self._col_of_entry = np.repeat(np.arange(self.n), np.diff(indptr))
         self._row_of_entry = indices
-        self._groups = [np.nonzero(self.colours == c)[0] for c in range(self.n_colours)]
-        self._entries = [np.nonzero(self.colours[self._col_of_entry] == c)[0] for c in range(self.n_colours)]
+        self._groups = _split_by(self.colours, self.n_colours)
+        self._entries = _split_by(self.colours[self._col_of_entry], self.n_colours)
         self._Jyp_const = self._constant_yp_part()
         self._Jy = np.zeros(self.pattern.nnz)
         self._Jyp = self._Jyp_const.copy()
