@@ -119,6 +119,12 @@ class ManufacturedSolution:
         """``(3, len(s))``: u*, v*, w* (m)."""
         return self.displacement_fields(t)(s)[0:3]
 
+    def displacement_history(self, times: np.ndarray, s: np.ndarray) -> np.ndarray:
+        """``(len(times), 3, len(s))``: u*, v*, w* (m) at every time, the spatial functions evaluated once."""
+        space = np.array([f(np.asarray(s, dtype=float))[0] for f in self.space])
+        amplitude = np.array([[f(t)[0] for f in self.time] for t in times])
+        return amplitude[:, :, None] * space[None]
+
     def initial_state(self, model) -> np.ndarray:
         """State at t = 0 on the manufactured solution (tether and libration)."""
         lib, _, _ = self.libration(0.0)

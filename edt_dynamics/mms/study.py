@@ -105,10 +105,8 @@ def rms_errors(solution, times: np.ndarray, s: np.ndarray, displacements: np.nda
     dict
         ``{"u": rms, "v": rms, "w": rms}`` (m).
     """
-    sq = np.zeros(3)
-    for k, tk in enumerate(times):
-        sq += np.sum((displacements[k] - solution.displacements(tk, s)) ** 2, axis=1)
-    rms = np.sqrt(sq / (s.size * len(times)))
+    exact = solution.displacement_history(times, s)
+    rms = np.sqrt(np.sum((np.asarray(displacements) - exact) ** 2, axis=(0, 2)) / (s.size * len(times)))
     return dict(zip(COMPONENTS, rms.tolist(), strict=True))
 
 
@@ -122,7 +120,7 @@ def run_level(config: SimulationConfig, grid: ErrorGrid = ErrorGrid()) -> LevelR
     wall = time.perf_counter() - start
     lay, tether = sim.model.layout, sim.model.tether
     s = grid.s(config.tether.length)
-    numeric = np.array([tether.evaluate(s, yk[lay.q])[0:3] for yk in traj.y])
+    numeric = tether.evaluate(s, traj.y[:, lay.q].T)[0:3].transpose(2, 0, 1)  # (n_t, 3, n_s), one product
     lib = np.zeros(2)
     for k, tk in enumerate(traj.t):
         exact_lib, _, _ = solution.libration(tk)
