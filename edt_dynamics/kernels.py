@@ -363,6 +363,7 @@ def manufactured_tether_forcing(a, Sv, Ss, Sss, s, w_EN, wd_EN, r_A, p_A, unifor
     (3, P) array
     """
     P = s.size
+    inv_rho = 1.0 / rho
     W, A = rotating_frame_terms(w_EN, wd_EN)
     rA2 = V.dot(r_A, r_A)
     gA = V.div(r_A, rA2 * math.sqrt(rA2))  # g(r_A) / (-mu)
@@ -375,17 +376,18 @@ def manufactured_tether_forcing(a, Sv, Ss, Sss, s, w_EN, wd_EN, r_A, p_A, unifor
         # dT/ds = EA [(eps_s + c eps_dot_s) tau + (eps + c eps_dot) tau_s]
         e2 = r1[0] * r1[0] + r1[1] * r1[1] + (r1[2] - 1.0) * (r1[2] + 1.0)
         norm = math.sqrt(1.0 + e2)
-        strain_s = V.dot(r1, r2) / norm
-        rate = V.dot(r1, rd1) / norm
-        rate_s = (V.dot(r2, rd1) + V.dot(r1, rd2)) / norm - strain_s * rate / norm
-        tau = V.div(r1, norm)
-        tau_s = V.div(V.sub(r2, V.scale(strain_s, tau)), norm)
+        inv_norm = 1.0 / norm  # products with 1/|r'|: divisions are most of this loop's time
+        strain_s = V.dot(r1, r2) * inv_norm
+        rate = V.dot(r1, rd1) * inv_norm
+        rate_s = (V.dot(r2, rd1) + V.dot(r1, rd2) - strain_s * rate) * inv_norm
+        tau = V.scale(inv_norm, r1)
+        tau_s = V.scale(inv_norm, V.sub(r2, V.scale(strain_s, tau)))
         dT = V.add(V.scale(EA * (strain_s + c * rate_s), tau), V.scale(EA * (e2 / (1.0 + norm) + c * rate), tau_s))
         acc = V.add(V.add(_field(a, Sv, 2, p), V.mv(A, r)), V.scale(2.0, V.mv(W, _field(a, Sv, 1, p))))  # eq. (25)
         R = V.add(dA, r)
         RR = V.dot(R, R)
         gravity = V.scale(mu, V.sub(V.scale(1.0 / (RR * math.sqrt(RR)), R), gA))  # -(g(R_T) - g(r_A))
-        f = V.add(V.sub(V.add(acc, gravity), V.div(dT, rho)), uniform)
+        f = V.add(V.sub(V.add(acc, gravity), V.scale(inv_rho, dT)), uniform)
         if k_lorentz != 0.0:
             f = V.sub(f, V.scale(k_lorentz, V.cross(r1, dipole_field_t(mu_M, u_E, R, RR))))
         f_O[0, p], f_O[1, p], f_O[2, p] = V.tmv(C_EO, f)
