@@ -44,9 +44,10 @@ from typing import Any
 from mcap.exceptions import EndOfFile, McapError, UnsupportedCompressionError
 from mcap.records import Attachment, Channel, DataEnd, Header, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
-from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
+from mcap.writer import LIBRARY_IDENTIFIER
 
 from edt_ros import __version__
+from edt_ros.mcap_writer import ChunkedWriter
 
 __all__ = [
     "DEFINITION_SEPARATOR",
@@ -66,7 +67,6 @@ DEFINITION_SEPARATOR = "=" * 80
 LIBRARY = f"edt_ros.mcap_log/{__version__} ({LIBRARY_IDENTIFIER})"
 
 #: Compression names accepted by :class:`McapLog`, in order of preference for the fallback.
-_COMPRESSIONS = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
 _FALLBACK = ("zstd", "lz4", "none")
 
 #: Built-in field types of the .msg language (rosidl); everything else names a message.
@@ -245,13 +245,12 @@ def qos_profiles_yaml(profiles: Iterable[Any]) -> str:
 # --- writing ---
 
 class _WriteThroughFile:
-    """The stream handed to ``mcap.writer.Writer``: every ``write`` reaches the OS before it returns.
+    """The stream handed to the MCAP writer: every ``write`` reaches the OS before it returns.
 
-    The Writer keeps the open chunk in memory and calls ``write`` only to emit whole
+    The writer keeps the open chunk in memory and calls ``write`` only to emit whole
     records (header, metadata, a finished chunk and its message indexes, the summary),
     so write-through costs a few system calls per chunk and makes every finished chunk
-    survive the death of the process. It is deliberately not an ``io.RawIOBase``: the
-    Writer would wrap one in a ``BufferedWriter``.
+    survive the death of the process.
     """
 
     def __init__(self, raw: Any) -> None:
@@ -285,13 +284,13 @@ def _create_exclusive(path: str) -> Any:
     return open(path, "xb", buffering=0)  # "x": never overwrite; closed by the owner
 
 
-def _open_writer(sink: _WriteThroughFile, compression: str, chunk_size: int) -> tuple[Writer, str]:
-    """A chunked MCAP Writer with the first available compression, starting at ``compression``."""
-    if compression not in _COMPRESSIONS:
-        raise ValueError(f"`compression` must be one of {sorted(_COMPRESSIONS)}, got {compression!r}")
+def _open_writer(sink: _WriteThroughFile, compression: str, chunk_size: int) -> tuple[ChunkedWriter, str]:
+    """A chunked MCAP writer with the first available compression, starting at ``compression``."""
+    if compression not in _FALLBACK:
+        raise ValueError(f"`compression` must be one of {sorted(_FALLBACK)}, got {compression!r}")
     for name in _FALLBACK[_FALLBACK.index(compression):]:
         try:
-            writer = Writer(sink, chunk_size=chunk_size, compression=_COMPRESSIONS[name], use_chunking=True)
+            writer = ChunkedWriter(sink, chunk_size, name)
         except UnsupportedCompressionError:
             continue
         if name != compression:
@@ -354,8 +353,6 @@ class McapLog:
         chunk_size: int = 256 * 1024,
         profile: str = "ros2",
     ) -> None:
-        if not hasattr(Writer, "flush"):  # fail here rather than lose the crash guarantee later
-            raise ImportError("edt_ros.mcap_log needs mcap's Writer.flush() (mcap 1.6.0, as pinned in constraints.txt)")
         chunk_size = operator.index(chunk_size)
         if chunk_size <= 0:
             raise ValueError(f"`chunk_size` must be positive, got {chunk_size}")
@@ -473,17 +470,27 @@ class McapLog:
 
     def write_serialized(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None) -> None:
         """Log an already CDR-serialized message (what a publisher sent), skipping a second serialization."""
+        self.write_serialized_many([(topic, data)], log_time_ns, publish_time_ns)
+
+    def write_serialized_many(self, messages: Iterable[tuple[str, bytes]], log_time_ns: int,
+                              publish_time_ns: int | None = None) -> None:
+        """Log ``(topic, data)`` pairs of serialized messages that share a time (e.g. one output sample).
+
+        The same as :meth:`write_serialized` for each pair, for one check of the
+        times and one lock. Nothing is written if a topic has no channel.
+        """
         log_time_ns = _check_time("log_time_ns", log_time_ns)
         publish_time_ns = log_time_ns if publish_time_ns is None else _check_time("publish_time_ns", publish_time_ns)
         with self._lock:
             self._check_open("write")
             try:
-                channel_id, _ = self._channels[topic]
-            except KeyError:
-                raise ValueError(f"topic {topic!r} has no channel; call add_channel first") from None
-            sequence = self._sequence[channel_id] + 1
-            self._writer.add_message(channel_id, log_time_ns, data, publish_time_ns, sequence)
-            self._sequence[channel_id] = sequence
+                resolved = [(self._channels[topic][0], data) for topic, data in messages]
+            except KeyError as err:
+                raise ValueError(f"topic {err.args[0]!r} has no channel; call add_channel first") from None
+            sequence, add = self._sequence, self._writer.add_message
+            for channel_id, data in resolved:
+                sequence[channel_id] += 1
+                add(channel_id, log_time_ns, data, publish_time_ns, sequence[channel_id])
 
     def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
         """Write an MCAP Metadata record ``name`` with string keys and values (written at once)."""
