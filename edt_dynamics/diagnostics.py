@@ -10,11 +10,14 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
 
 from . import state as S
+from ._jit import jit
 from .frames import cross, quat_to_dcm, skew
 from .model import make_frames
 from .orbit import position_velocity_N
+from .tether.discretisation import csr_matvec2
 from .tether.tension import tension
 
 
@@ -85,10 +88,7 @@ def snapshot(model, y: np.ndarray, s: np.ndarray | None = None) -> Snapshot:
     r_E = pos[0:3].copy()
     r_E[2] += s
     rdot_E = vel[0:3] + skew(fr.omega_EN) @ r_E  # inertial derivative, in F_E
-    T1, T2, T3, strain = tension(model.EA, model.c, pos[3], pos[4], pos[5], vel[3], vel[4], vel[5],
-                                 cfg.tether.slack)
-    along = T1 * pos[3] + T2 * pos[4] + T3 * (1.0 + pos[5])  # T . r': negative in compression
-    T_signed = np.copysign(np.sqrt(T1**2 + T2**2 + T3**2), along)
+    T_signed, strain = _signed_tension(model.EA, model.c, cfg.tether.slack, pos, vel)
 
     r_L = model.L + float(tether.tip @ y[lay.q])
     r_L_dot = float(tether.tip @ y[lay.q_dot])
@@ -101,6 +101,96 @@ def snapshot(model, y: np.ndarray, s: np.ndarray | None = None) -> Snapshot:
         R_T_N=P_A_N[:, None] + C_NE @ r_E, V_T_N=V_PA_N[:, None] + C_NE @ rdot_E,
         r_E=r_E, displacement=pos[0:3], tension=T_signed, strain=strain,
     )
+
+
+@jit
+def _signed_tension(EA: float, c: float, slack: bool, pos: np.ndarray, vel: np.ndarray):
+    """Tension magnitude (negative in compression) and strain from the fields and their rates (rows 3-5: slopes)."""
+    T1, T2, T3, strain = tension(EA, c, pos[3], pos[4], pos[5], vel[3], vel[4], vel[5], slack)
+    along = T1 * pos[3] + T2 * pos[4] + T3 * (1.0 + pos[5])  # T . r': negative in compression
+    return np.copysign(np.sqrt(T1**2 + T2**2 + T3**2), along), strain
+
+
+@jit
+def _tether_sample(indptr, indices, data, q, q_dot, s, C_NE, EA, c, slack):
+    """Points relative to P_A in F_N, displacements, signed tension and strain at ``s`` (one compiled call)."""
+    n = s.size
+    pos, vel = csr_matvec2(indptr, indices, data, q, q_dot)
+    pos, vel = pos.reshape(6, n), vel.reshape(6, n)
+    tension_, strain = _signed_tension(EA, c, slack, pos, vel)
+    rel = np.empty((3, n))
+    for j in range(n):  # C_NE @ r_E, r_E = (u, v, s + w)
+        x, y, z = pos[0, j], pos[1, j], s[j] + pos[2, j]
+        for i in range(3):
+            rel[i, j] = C_NE[i, 0] * x + C_NE[i, 1] * y + C_NE[i, 2] * z
+    return rel, pos[0:3], tension_, strain
+
+
+@dataclass
+class Sample:
+    """What an output needs of a state (see :class:`Sampler`); positions in F_N components (m).
+
+    Attributes
+    ----------
+    r_A_N, r_B_N : (3,) arrays
+        Positions of G_A and G_B.
+    quat_A, quat_B : (4,) arrays
+        Unit scalar-first quaternions body -> F_N, scalar part >= 0 (the state's, normalised).
+    points_rel_N : (3, n) array
+        Tether points relative to P_A (``Snapshot.R_T_N - Snapshot.P_A_N``).
+    displacement, tension, strain
+        As in :class:`Snapshot`.
+    """
+
+    r_A_N: np.ndarray
+    quat_A: np.ndarray
+    r_B_N: np.ndarray
+    quat_B: np.ndarray
+    points_rel_N: np.ndarray
+    displacement: np.ndarray
+    tension: np.ndarray
+    strain: np.ndarray
+
+
+class Sampler:
+    """:func:`snapshot`'s positions, tension and strain at fixed points ``s``, cheap enough for every output step.
+
+    An output stream samples the same points at every step, so the evaluation
+    matrix is built once, positions and rates come from one compiled pass over
+    it, and no velocity is computed: about a third of the cost of
+    :func:`snapshot` (which builds all of :class:`Snapshot`).
+    """
+
+    def __init__(self, model, s: np.ndarray):
+        self.model = model
+        self.s = np.array(s, dtype=float)
+        matrix = sp.csr_matrix(model.tether.evaluator(self.s))
+        matrix.sort_indices()
+        self._csr = (matrix.indptr, matrix.indices, matrix.data.astype(float))
+        cfg = model.config
+        self._pA, self._pB = np.array(cfg.body_a.attachment), np.array(cfg.body_b.attachment)
+        self._slack = cfg.tether.slack
+
+    def __call__(self, y: np.ndarray) -> Sample:
+        model, lay = self.model, self.model.layout
+        fr = make_frames(y[S.ORBIT], y[S.LIBRATION_STATE], model.mu)
+        C_NE = fr.C_EN.T
+        # G_A is at r along o3, whose F_N components are row 2 of C_ON = C_EO^T C_EN (cheaper than the orbit's state)
+        r_A_N = fr.r * (fr.C_EO[:, 2] @ fr.C_EN)
+        quat_A, quat_B = _unit_quaternion(y[S.QUAT_A]), _unit_quaternion(y[S.QUAT_B])
+        P_A_N = r_A_N + quat_to_dcm(quat_A) @ self._pA
+        rel, displacement, tension_, strain = _tether_sample(
+            *self._csr, y[lay.q], y[lay.q_dot], self.s, C_NE, model.EA, model.c, self._slack)
+        r_L = model.L + float(model.tether.tip @ y[lay.q])
+        r_B_N = P_A_N + C_NE[:, 2] * r_L - quat_to_dcm(quat_B) @ self._pB
+        return Sample(r_A_N=r_A_N, quat_A=quat_A, r_B_N=r_B_N, quat_B=quat_B, points_rel_N=rel,
+                      displacement=displacement, tension=tension_, strain=strain)
+
+
+def _unit_quaternion(q: np.ndarray) -> np.ndarray:
+    """``q / |q|`` with the sign that makes the scalar part >= 0 (q and -q are the same attitude)."""
+    q = q / np.sqrt(q @ q)
+    return q if q[0] >= 0 else -q
 
 
 def total_energy(model, y: np.ndarray) -> dict:
