@@ -487,10 +487,11 @@ class McapLog:
                 resolved = [(self._channels[topic][0], data) for topic, data in messages]
             except KeyError as err:
                 raise ValueError(f"topic {err.args[0]!r} has no channel; call add_channel first") from None
-            sequence, add = self._sequence, self._writer.add_message
-            for channel_id, data in resolved:
+            sequence = self._sequence
+            for k, (channel_id, data) in enumerate(resolved):
                 sequence[channel_id] += 1
-                add(channel_id, log_time_ns, data, publish_time_ns, sequence[channel_id])
+                resolved[k] = (channel_id, sequence[channel_id], data)
+            self._writer.add_messages(log_time_ns, publish_time_ns, resolved)
 
     def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
         """Write an MCAP Metadata record ``name`` with string keys and values (written at once)."""

@@ -37,7 +37,6 @@ from mcap.records import (
     Footer,
     Header,
     McapRecord,
-    MessageIndex,
     Metadata,
     MetadataIndex,
     Schema,
@@ -58,6 +57,8 @@ except ImportError:  # pragma: no cover
 #: Message record up to its data: opcode, record length, channel id, sequence, log time, publish time.
 _MESSAGE_HEAD = struct.Struct("<BQHIQQ")
 _MESSAGE_FIXED = _MESSAGE_HEAD.size - 9  # what the record length counts besides the data
+#: Message index record up to its entries: opcode, record length, channel id, entries' length in bytes.
+_MESSAGE_INDEX_HEAD = struct.Struct("<BQHI")
 
 
 def compressor(name: str) -> tuple[str, Callable[[bytes], bytes]]:
@@ -87,6 +88,12 @@ def _record(record: McapRecord) -> bytes:
     return builder.end()
 
 
+def _message_index(channel_id: int, entries: list[int]) -> bytes:
+    """A MessageIndex record from flat ``[log time, offset, ...]`` (mcap's record class writes them one by one)."""
+    body = struct.pack(f"<{len(entries)}Q", *entries)
+    return _MESSAGE_INDEX_HEAD.pack(Opcode.MESSAGE_INDEX, 6 + len(body), channel_id, len(body)) + body
+
+
 class ChunkedWriter:
     """Writes an MCAP file to ``stream`` (``write``/``tell``/``flush``), in chunks of about ``chunk_size`` bytes.
 
@@ -110,7 +117,7 @@ class ChunkedWriter:
     def _new_chunk(self) -> None:
         self._chunk = bytearray()
         self._chunk_times: list[int] = []  # [start, end] once the chunk has a message
-        self._message_index: dict[int, list[tuple[int, int]]] = {}  # channel -> [(log time, offset in chunk)]
+        self._message_index: dict[int, list[int]] = {}  # channel -> [log time, offset in chunk, ...]
 
     def _write(self, data: bytes) -> int:
         """Write whole records to the stream; return the offset they start at."""
@@ -142,7 +149,16 @@ class ChunkedWriter:
         return channel.id
 
     def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int, sequence: int = 0) -> None:
-        """Append a message to the open chunk (the hot path: no record objects)."""
+        self.add_messages(log_time, publish_time, [(channel_id, sequence, data)])
+
+    def add_messages(self, log_time: int, publish_time: int, messages: list[tuple[int, int, bytes]]) -> None:
+        """Append ``(channel id, sequence, data)`` messages that share their times to the open chunk.
+
+        The hot path: no record objects, one update of the times per call. The
+        chunk is finished once it is full, after the last of these messages.
+        """
+        if not messages:
+            return
         stats, times = self._stats, self._chunk_times
         if stats.message_count == 0:
             stats.message_start_time = stats.message_end_time = log_time
@@ -150,18 +166,20 @@ class ChunkedWriter:
             stats.message_start_time = log_time
         elif log_time > stats.message_end_time:
             stats.message_end_time = log_time
-        stats.message_count += 1
-        stats.channel_message_counts[channel_id] += 1
         if not times:
             times += (log_time, log_time)
         elif log_time < times[0]:
             times[0] = log_time
         elif log_time > times[1]:
             times[1] = log_time
-        self._message_index.setdefault(channel_id, []).append((log_time, len(self._chunk)))
-        self._chunk += _MESSAGE_HEAD.pack(Opcode.MESSAGE, _MESSAGE_FIXED + len(data), channel_id, sequence,
-                                          log_time, publish_time)
-        self._chunk += data
+        chunk, index, counts = self._chunk, self._message_index, stats.channel_message_counts
+        for channel_id, sequence, data in messages:
+            index.setdefault(channel_id, []).extend((log_time, len(chunk)))
+            chunk += _MESSAGE_HEAD.pack(Opcode.MESSAGE, _MESSAGE_FIXED + len(data), channel_id, sequence,
+                                        log_time, publish_time)
+            chunk += data
+            counts[channel_id] += 1
+        stats.message_count += len(messages)
         self._finish_full_chunk()
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
@@ -195,9 +213,9 @@ class ChunkedWriter:
         chunk_at = self._write(record)
         indexes = bytearray()
         offsets = {}
-        for channel_id, records in self._message_index.items():
+        for channel_id, entries in self._message_index.items():
             offsets[channel_id] = chunk_at + len(record) + len(indexes)
-            indexes += _record(MessageIndex(channel_id=channel_id, records=records))
+            indexes += _message_index(channel_id, entries)
         self._write(bytes(indexes))
         self._chunk_indexes.append(ChunkIndex(
             message_start_time=start, message_end_time=end, chunk_start_offset=chunk_at, chunk_length=len(record),

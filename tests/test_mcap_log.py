@@ -401,6 +401,30 @@ def test_write_checks_its_arguments(rclpy_module, tmp_path):
     assert [t for t, _ in read_log(tmp_path / "run.mcap")["/a"]] == [7]
 
 
+
+@pytest.mark.ros
+def test_write_serialized_many_is_write_serialized_for_each(rclpy_module, tmp_path):
+    from rclpy.serialization import deserialize_message, serialize_message
+    from std_msgs.msg import Float64, Int32
+
+    def data(v):
+        return serialize_message(Float64(data=v))
+
+    with McapLog(tmp_path / "run.mcap") as log:
+        log.add_channel("/a", Float64)
+        log.add_channel("/b", Float64)
+        log.add_channel("/i", Int32)
+        log.write_serialized_many([("/a", data(1.0)), ("/b", data(2.0)), ("/a", data(3.0))], 10)
+        log.write_serialized_many(iter([("/b", data(4.0))]), 20, publish_time_ns=25)
+        log.write_serialized_many([], 30)
+        with pytest.raises(ValueError, match="'/nope' has no channel"):
+            log.write_serialized_many([("/a", data(9.0)), ("/nope", data(9.0))], 40)
+        assert log.message_counts == {"/a": 2, "/b": 2, "/i": 0}
+    with open(tmp_path / "run.mcap", "rb") as f:
+        got = [(ch.topic, m.sequence, m.log_time, m.publish_time, deserialize_message(m.data, Float64).data)
+               for _, ch, m in make_reader(f).iter_messages(log_time_order=False)]
+    assert got == [("/a", 1, 10, 10, 1.0), ("/b", 1, 10, 10, 2.0), ("/a", 2, 10, 10, 3.0), ("/b", 2, 20, 25, 4.0)]
+
 @pytest.mark.ros
 def test_lz4_or_none_when_zstd_is_missing(rclpy_module, tmp_path, monkeypatch, caplog):
     from std_msgs.msg import Float64
