@@ -112,18 +112,42 @@ def _signed_tension(EA: float, c: float, slack: bool, pos: np.ndarray, vel: np.n
 
 
 @jit
-def _tether_sample(indptr, indices, data, q, q_dot, s, C_NE, EA, c, slack):
-    """Points relative to P_A in F_N, displacements, signed tension and strain at ``s`` (one compiled call)."""
+def _unit_quaternion(q):
+    """``q / |q|`` with the sign that makes the scalar part >= 0 (q and -q are the same attitude)."""
+    q = q / np.sqrt(q[0] ** 2 + q[1] ** 2 + q[2] ** 2 + q[3] ** 2)
+    return q if q[0] >= 0 else -q
+
+
+@jit
+def _rotate(C, v):
+    """``C @ v`` for 3 x 3 ``C`` (small enough that a loop beats a BLAS call)."""
+    out = np.empty(3)
+    for i in range(3):
+        out[i] = C[i, 0] * v[0] + C[i, 1] * v[1] + C[i, 2] * v[2]
+    return out
+
+
+@jit
+def _sample(y, C_EO, C_EN, r, i_qA, i_qB, i_q, n_q, indptr, indices, data, tip, s, pA, pB, L, EA, c, slack):
+    """:class:`Sample` fields for state ``y`` and its frames, in one compiled call (see :meth:`Sampler.__call__`)."""
+    C_NE = C_EN.T
+    # G_A is at r along o3, whose F_N components are row 2 of C_ON = C_EO^T C_EN (cheaper than the orbit's state)
+    r_A = r * _rotate(C_NE, C_EO[:, 2])
+    quat_A, quat_B = _unit_quaternion(y[i_qA:i_qA + 4]), _unit_quaternion(y[i_qB:i_qB + 4])
+    q, q_dot = y[i_q:i_q + n_q], y[i_q + n_q:i_q + 2 * n_q]
+    r_L = L + np.sum(tip * q)
+    P_A = r_A + _rotate(quat_to_dcm(quat_A), pA)
+    r_B = P_A + C_NE[:, 2] * r_L - _rotate(quat_to_dcm(quat_B), pB)
     n = s.size
     pos, vel = csr_matvec2(indptr, indices, data, q, q_dot)
     pos, vel = pos.reshape(6, n), vel.reshape(6, n)
     tension_, strain = _signed_tension(EA, c, slack, pos, vel)
     rel = np.empty((3, n))
     for j in range(n):  # C_NE @ r_E, r_E = (u, v, s + w)
-        x, y, z = pos[0, j], pos[1, j], s[j] + pos[2, j]
+        x, y_, z = pos[0, j], pos[1, j], s[j] + pos[2, j]
         for i in range(3):
-            rel[i, j] = C_NE[i, 0] * x + C_NE[i, 1] * y + C_NE[i, 2] * z
-    return rel, pos[0:3], tension_, strain
+            rel[i, j] = C_NE[i, 0] * x + C_NE[i, 1] * y_ + C_NE[i, 2] * z
+    return r_A, quat_A, r_B, quat_B, rel, pos[0:3], tension_, strain
 
 
 @dataclass
@@ -166,31 +190,17 @@ class Sampler:
         self.s = np.array(s, dtype=float)
         matrix = sp.csr_matrix(model.tether.evaluator(self.s))
         matrix.sort_indices()
-        self._csr = (matrix.indptr, matrix.indices, matrix.data.astype(float))
-        cfg = model.config
-        self._pA, self._pB = np.array(cfg.body_a.attachment), np.array(cfg.body_b.attachment)
-        self._slack = cfg.tether.slack
+        cfg, lay = model.config, model.layout
+        self._constants = (
+            S.QUAT_A.start, S.QUAT_B.start, lay.q.start, lay.n_q, matrix.indptr, matrix.indices,
+            matrix.data.astype(float), np.ascontiguousarray(model.tether.tip, dtype=float), self.s,
+            np.array(cfg.body_a.attachment, dtype=float), np.array(cfg.body_b.attachment, dtype=float),
+            model.L, model.EA, model.c, cfg.tether.slack,
+        )
 
     def __call__(self, y: np.ndarray) -> Sample:
-        model, lay = self.model, self.model.layout
-        fr = make_frames(y[S.ORBIT], y[S.LIBRATION_STATE], model.mu)
-        C_NE = fr.C_EN.T
-        # G_A is at r along o3, whose F_N components are row 2 of C_ON = C_EO^T C_EN (cheaper than the orbit's state)
-        r_A_N = fr.r * (fr.C_EO[:, 2] @ fr.C_EN)
-        quat_A, quat_B = _unit_quaternion(y[S.QUAT_A]), _unit_quaternion(y[S.QUAT_B])
-        P_A_N = r_A_N + quat_to_dcm(quat_A) @ self._pA
-        rel, displacement, tension_, strain = _tether_sample(
-            *self._csr, y[lay.q], y[lay.q_dot], self.s, C_NE, model.EA, model.c, self._slack)
-        r_L = model.L + float(model.tether.tip @ y[lay.q])
-        r_B_N = P_A_N + C_NE[:, 2] * r_L - quat_to_dcm(quat_B) @ self._pB
-        return Sample(r_A_N=r_A_N, quat_A=quat_A, r_B_N=r_B_N, quat_B=quat_B, points_rel_N=rel,
-                      displacement=displacement, tension=tension_, strain=strain)
-
-
-def _unit_quaternion(q: np.ndarray) -> np.ndarray:
-    """``q / |q|`` with the sign that makes the scalar part >= 0 (q and -q are the same attitude)."""
-    q = q / np.sqrt(q @ q)
-    return q if q[0] >= 0 else -q
+        fr = make_frames(y[S.ORBIT], y[S.LIBRATION_STATE], self.model.mu)
+        return Sample(*_sample(y, fr.C_EO, fr.C_EN, fr.r, *self._constants))
 
 
 def total_energy(model, y: np.ndarray) -> dict:
