@@ -1,5 +1,11 @@
 """Core state -> ROS messages. Frames and field layouts are documented in the README.
 
+The node publishes :class:`SampleMessages`: the serialized (CDR) form of its
+per-sample messages, written straight from the state (see :mod:`edt_ros.cdr`).
+:func:`pose`, :func:`named` and :func:`tether_cloud` build the same messages
+as rclpy objects: they define the content the serialized form must match
+(tests/test_cdr.py compares the two).
+
 - ``eci``: Earth-centred inertial frame F_N of the core (x, y, z = n1, n2, n3).
 - ``edt_tether``: origin at the tether attachment point P_A, axes parallel to
   ``eci``; the tether cloud is expressed there (float64 fields, so positions
@@ -19,7 +25,10 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, PointCloud2, PointField
 from std_msgs.msg import Header
 
-from edt_dynamics.frames import dcm_to_quat
+from edt_dynamics import state as S
+from edt_dynamics.diagnostics import Sampler
+
+from . import cdr
 
 FRAME_ECI = "eci"
 FRAME_TETHER = "edt_tether"
@@ -31,11 +40,16 @@ _POINT_FIELDS = [PointField(name=name, offset=8 * k, datatype=PointField.FLOAT64
                  for k, name in enumerate(CLOUD_FIELDS)]
 
 
+def stamp_parts(t: float) -> tuple[int, int]:
+    """Sim time (s) as a ROS time stamp's ``(sec, nanosec)``."""
+    sec = math.floor(t)
+    return int(sec), min(int(round((t - sec) * 1e9)), 999_999_999)
+
+
 def stamp(t: float) -> Time:
     """Sim time (s) as a ROS time stamp."""
-    sec = math.floor(t)
-    nsec = min(int(round((t - sec) * 1e9)), 999_999_999)
-    return Time(sec=int(sec), nanosec=nsec)
+    sec, nanosec = stamp_parts(t)
+    return Time(sec=sec, nanosec=nanosec)
 
 
 def time_ns(t: float) -> int:
@@ -51,14 +65,13 @@ def clock(t: float) -> Clock:
     return Clock(clock=stamp(t))
 
 
-def pose(t: float, r_N: np.ndarray, C_NB: np.ndarray) -> PoseStamped:
-    """Pose of a body's mass centre and axes in ``eci`` (m; quaternion body -> eci)."""
+def pose(t: float, r_N: np.ndarray, quat: np.ndarray) -> PoseStamped:
+    """Pose of a body's mass centre and axes in ``eci`` (m; unit scalar-first quaternion body -> eci)."""
     msg = PoseStamped(header=header(t, FRAME_ECI))
     p = msg.pose.position
     p.x, p.y, p.z = (float(v) for v in r_N)
-    q = dcm_to_quat(C_NB)
     o = msg.pose.orientation
-    o.w, o.x, o.y, o.z = (float(v) for v in q)
+    o.w, o.x, o.y, o.z = (float(v) for v in quat)
     return msg
 
 
@@ -99,6 +112,76 @@ def cloud_to_array(msg: PointCloud2) -> np.ndarray:
     """Inverse of :func:`tether_cloud` (structured array with :data:`CLOUD_FIELDS`)."""
     return np.frombuffer(bytes(msg.data), dtype=_CLOUD_DTYPE, count=msg.width)
 
+
+#: Names of the JointState topics' entries (position = value, velocity = rate or NaN, effort = NaN).
+JOINT_NAMES = {
+    "libration": ["alpha", "beta"],
+    "orbit": ["a", "e", "raan", "inc", "argp", "nu"],
+    "current": ["applied", "commanded"],
+    "tip": ["w_L"],
+}
+
+
+class SampleMessages:
+    """The node's per-sample messages, serialized straight from the state.
+
+    The same bytes as ``serialize_message`` of :func:`clock`, :func:`pose`,
+    :func:`tether_cloud` and :func:`named` with the same arguments, but built
+    in place (see :mod:`edt_ros.cdr`): what changes between samples is written
+    into fixed buffers, the rest is written once here.
+
+    Attributes
+    ----------
+    keys : tuple of str
+        The messages in the order :meth:`serialize` returns them: ``clock``,
+        ``pose_a``, ``pose_b``, ``cloud``, then the keys of :data:`JOINT_NAMES`.
+    """
+
+    def __init__(self, model, s_points: np.ndarray):
+        self._sampler = Sampler(model, s_points)
+        self._tip = model.layout.q.start + model.tether.tip_row
+        self._n_q = model.tether.n_q
+        self._messages = {
+            "clock": cdr.clock(),
+            "pose_a": cdr.pose_stamped(FRAME_ECI),
+            "pose_b": cdr.pose_stamped(FRAME_ECI),
+            "cloud": cdr.point_cloud(FRAME_TETHER, CLOUD_FIELDS, self._sampler.s.size),
+            **{key: cdr.joint_state("", names) for key, names in JOINT_NAMES.items()},
+        }
+        self.keys = tuple(self._messages)
+        self._fields = {key: msg.fields for key, msg in self._messages.items()}
+        for key in JOINT_NAMES:
+            self._fields[key]["velocity"][:] = math.nan  # the topics with rates overwrite theirs every sample
+            self._fields[key]["effort"][:] = math.nan
+        self._points = self._fields["cloud"]["points"]
+        self._points[:, CLOUD_FIELDS.index("s")] = self._sampler.s  # fixed points: written once
+
+    def serialize(self, t: float, y: np.ndarray, applied: float, commanded: float) -> list[bytes]:
+        """CDR bytes of every message (in :attr:`keys` order) at time ``t`` (s), for state ``y`` and the currents (A)."""
+        sample = self._sampler(y)
+        f = self._fields
+        _set_pose(f["pose_a"]["pose"], sample.r_A_N, sample.quat_A)
+        _set_pose(f["pose_b"]["pose"], sample.r_B_N, sample.quat_B)
+        points = self._points  # columns x y z s u v w tension strain
+        points[:, 0:3] = sample.points_rel_N.T
+        points[:, 4:7] = sample.displacement.T
+        points[:, 7] = sample.tension
+        points[:, 8] = sample.strain
+        f["libration"]["position"][:] = y[S.LIBRATION]
+        f["libration"]["velocity"][:] = y[S.LIBRATION_RATE]
+        f["orbit"]["position"][:] = y[S.ORBIT]
+        f["current"]["position"][:] = (applied, commanded)
+        f["tip"]["position"][0] = y[self._tip]
+        f["tip"]["velocity"][0] = y[self._tip + self._n_q]
+        sec, nanosec = stamp_parts(t)
+        return [msg.to_bytes(sec, nanosec) for msg in self._messages.values()]
+
+
+def _set_pose(pose: np.ndarray, r_N: np.ndarray, quat: np.ndarray) -> None:
+    """Position x, y, z then orientation x, y, z, w of a scalar-first quaternion."""
+    pose[0:3] = r_N
+    pose[3:6] = quat[1:4]
+    pose[6] = quat[0]
 
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 

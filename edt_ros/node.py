@@ -29,9 +29,7 @@ from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64
 from std_srvs.srv import SetBool, Trigger
 
-from edt_dynamics import state as S
 from edt_dynamics.config import dump_config
-from edt_dynamics.diagnostics import snapshot
 from edt_dynamics.integrate import IntegrationError
 from edt_dynamics.mms import ManufacturedForcing, fem_solution
 from edt_dynamics.parameters import ParameterError
@@ -46,7 +44,6 @@ NODE_NAME = "edt_sim"
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 # Reliable /clock matches both reliable and best-effort subscribers (rclcpp ClockQoS is best effort).
 CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
-ORBIT_NAMES = ["a", "e", "raan", "inc", "argp", "nu"]
 
 
 class EDTSimNode(Node):
@@ -67,7 +64,8 @@ class EDTSimNode(Node):
             self.get_logger().warning("MMS mode: tether.slack set to false (the paper's tension law)")
             self.config = self.config.replace(tether={"slack": False})
         self.log = self._open_log() if self.settings.log else None  # before the model: fail early on a bad path
-        self.sim = self._new_simulation()
+        self._s_points = self._cloud_points()
+        self._new_simulation()
         self.commanded = self.config.scenario.current
         self.counters = dict(rejected=0, clamped=0, received=0, timeouts=0)
         self.last_error = ""
@@ -81,7 +79,6 @@ class EDTSimNode(Node):
         self._next_progress = 0.0
         self._last_flush = time.monotonic()
         self._last_diag = -math.inf
-        self._s_points = self._cloud_points()
         self._make_io()
         self._add_log_channels()
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -107,17 +104,22 @@ class EDTSimNode(Node):
             "tip": self.create_publisher(JointState, "~/tether/tip", RELIABLE),
             "diagnostics": self.create_publisher(DiagnosticArray, "/diagnostics", RELIABLE),
         }
+        # per sample: the publishers and log topics of the serialized messages, in their order
+        self._sample_pubs = [self.pub[key] for key in self._outputs.keys]
+        self._sample_topics = [pub.topic_name for pub in self._sample_pubs]
         self.cmd_topic = self.resolve_topic_name("~/current_cmd")
         self.create_subscription(Float64, "~/current_cmd", self._on_command, RELIABLE)
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_service(SetBool, "~/pause", self._on_pause)
 
-    def _new_simulation(self) -> Simulation:
-        """The physical problem, or the manufactured one in MMS mode (sim.mms)."""
+    def _new_simulation(self) -> None:
+        """Start the physical problem, or the manufactured one in MMS mode (sim.mms), at t = 0."""
         if self.settings.mms == "fem":
             solution = fem_solution(self.config)
-            return Simulation(self.config, forcing=ManufacturedForcing(solution), y0=solution.initial_state)
-        return Simulation(self.config)
+            self.sim = Simulation(self.config, forcing=ManufacturedForcing(solution), y0=solution.initial_state)
+        else:
+            self.sim = Simulation(self.config)
+        self._outputs = C.SampleMessages(self.sim.model, self._s_points)
 
     def _cloud_points(self) -> np.ndarray:
         n = self.settings.tether_points or self.config.discretization.num_elements + 1
@@ -218,18 +220,11 @@ class EDTSimNode(Node):
             self.log.write_serialized(pub.topic_name, data, C.time_ns(t))
 
     def _publish(self, t: float) -> None:
-        y, model = self.sim.y, self.sim.model
-        snap = snapshot(model, y, self._s_points)
-        self._send("clock", C.clock(t), t)
-        self._send("pose_a", C.pose(t, snap.r_A_N, snap.C_NA), t)
-        self._send("pose_b", C.pose(t, snap.r_B_N, snap.C_NB), t)
-        self._send("cloud", C.tether_cloud(t, snap.R_T_N - snap.P_A_N[:, None], snap.s, snap.displacement,
-                                           snap.tension, snap.strain), t)
-        self._send("libration", C.named(t, ["alpha", "beta"], y[S.LIBRATION], y[S.LIBRATION_RATE]), t)
-        self._send("orbit", C.named(t, ORBIT_NAMES, y[S.ORBIT]), t)
-        self._send("current", C.named(t, ["applied", "commanded"], [self.sim.current, self.commanded]), t)
-        tip = model.layout.q.start + model.tether.tip_row
-        self._send("tip", C.named(t, ["w_L"], [y[tip]], [y[tip + model.tether.n_q]]), t)
+        messages = self._outputs.serialize(t, self.sim.y, self.sim.current, self.commanded)
+        for pub, data in zip(self._sample_pubs, messages, strict=True):
+            pub.publish(data)  # serialized once, for the wire and for the log
+        if self.log is not None:
+            self.log.write_serialized_many(zip(self._sample_topics, messages, strict=True), C.time_ns(t))
         # diagnostics at about 1 Hz of wall time (the ROS convention), and at the end of a run
         if time.monotonic() - self._last_diag >= 1.0 or self.done or self.sim.t >= self.config.scenario.duration > 0:
             self._publish_diagnostics(t)
@@ -273,7 +268,7 @@ class EDTSimNode(Node):
             self.get_logger().info("current commands resumed")
 
     def _on_reset(self, request, response):
-        self.sim = self._new_simulation()
+        self._new_simulation()
         self.commanded = self.config.scenario.current
         self._last_cmd_t, self._timed_out, self.last_error = 0.0, False, ""
         self.done = False  # the pause state is kept: reset while paused stays paused at t = 0

@@ -1,0 +1,204 @@
+"""Serialized messages built in place (edt_ros.cdr, convert.SampleMessages) against rclpy's serialize_message.
+
+``serialize_message`` leaves the CDR alignment padding uninitialised (heap
+content), so the reference is its output with the padding bytes zeroed; the
+padding is located by an independent walk over the message's rosidl field
+types. Every other byte must be identical. rosbags' serializer (zero padding)
+and rclpy's deserializer are checked as well.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.ros
+
+#: Sizes (= CDR alignments) of the rosidl primitive types.
+PRIMITIVE = {"boolean": 1, "octet": 1, "char": 1, "uint8": 1, "int8": 1, "int16": 2, "uint16": 2,
+             "int32": 4, "uint32": 4, "float": 4, "int64": 8, "uint64": 8, "double": 8}
+
+
+def padding_offsets(msg) -> tuple[list[int], int]:
+    """Offsets in ``serialize_message(msg)`` (4-byte encapsulation header included) of the alignment padding,
+    and the serialized size."""
+    pads: list[int] = []
+    pos = 0  # from the end of the encapsulation header: what CDR aligns to
+
+    def align(size: int) -> None:
+        nonlocal pos
+        while pos % size:
+            pads.append(4 + pos)
+            pos += 1
+
+    def field(typ: str, value) -> None:
+        nonlocal pos
+        if typ.startswith("sequence<"):
+            inner = typ[len("sequence<"):-1]
+            align(4)
+            pos += 4
+            assert len(value) or inner not in PRIMITIVE or PRIMITIVE[inner] < 8, "empty 8-byte sequences: rmw pads"
+            for item in value:
+                field(inner, item)
+        elif typ == "string":
+            align(4)
+            pos += 4 + len(value.encode()) + 1
+        elif typ in PRIMITIVE:
+            align(PRIMITIVE[typ])
+            pos += PRIMITIVE[typ]
+        else:  # a nested message
+            for name, sub in value.get_fields_and_field_types().items():
+                field(sub, getattr(value, name))
+
+    field("message", msg)
+    return pads, 4 + pos
+
+
+def check_serialized(ours: bytes, msg) -> None:
+    """``ours`` is ``serialize_message(msg)`` up to its padding, which ``ours`` has as zeros."""
+    from rclpy.serialization import deserialize_message, serialize_message
+    from rosbags.typesys import Stores, get_typestore
+
+    reference = bytearray(serialize_message(msg))
+    pads, size = padding_offsets(msg)
+    assert len(ours) == len(reference) == size
+    for offset in pads:
+        reference[offset] = 0
+    assert ours == bytes(reference)
+    assert repr(deserialize_message(ours, type(msg))) == repr(msg)  # repr: NaN (no rate) equals NaN
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    name = f"{type(msg).__module__.split('.')[0]}/msg/{type(msg).__name__}"
+    assert bytes(typestore.serialize_cdr(typestore.deserialize_cdr(ours, name), name)) == ours
+
+
+def stamp_of(t: float):
+    from edt_ros.convert import stamp_parts
+
+    return stamp_parts(t)
+
+
+TIMES = [0.0, 1.5, 12_345.999_999_999_7, 2.0**31 - 1.25]
+
+
+def test_padding_walk_finds_the_gaps_serialize_message_leaves():
+    """The reference itself: the walk lands on the end of the bytes, and the padding is what it claims."""
+    from rclpy.serialization import serialize_message
+
+    from edt_ros import convert as C
+
+    msg = C.named(1.5, ["alpha", "beta"], [1.0, 2.0], [3.0, 4.0])
+    pads, size = padding_offsets(msg)
+    assert size == len(serialize_message(msg)) == 116
+    assert pads[:3] == [17, 18, 19]  # after frame_id "" (length word + NUL) up to the names' count
+
+
+@pytest.mark.parametrize("t", TIMES)
+def test_clock(t):
+    from edt_ros import cdr
+    from edt_ros import convert as C
+
+    check_serialized(cdr.clock().to_bytes(*stamp_of(t)), C.clock(t))
+
+
+@pytest.mark.parametrize("frame_id", ["", "a", "eci", "odom", "edt_tether"])
+def test_pose_stamped(frame_id):
+    from geometry_msgs.msg import PoseStamped
+
+    from edt_ros import cdr
+    from edt_ros import convert as C
+
+    serialized = cdr.pose_stamped(frame_id)
+    rng = np.random.default_rng(len(frame_id))
+    for t in TIMES:
+        r, q = rng.normal(0.0, 7e6, 3), rng.normal(size=4)
+        serialized.fields["pose"][:] = [*r, q[1], q[2], q[3], q[0]]
+        msg = C.pose(t, r, q)
+        msg.header.frame_id = frame_id
+        assert isinstance(msg, PoseStamped)
+        check_serialized(serialized.to_bytes(*stamp_of(t)), msg)
+
+
+@pytest.mark.parametrize("names", [["a"], ["w_L"], ["ab", "c"], ["alpha", "beta"], ["applied", "commanded"],
+                                   ["a", "e", "raan", "inc", "argp", "nu"], ["abc", "defgh", "i", "jklmnopq", "rs"]])
+@pytest.mark.parametrize("with_rates", [False, True])
+def test_joint_state(names, with_rates):
+    from edt_ros import cdr
+    from edt_ros import convert as C
+
+    serialized = cdr.joint_state("", names)
+    serialized.fields["effort"][:] = math.nan
+    rng = np.random.default_rng(len(names))
+    for t in TIMES:
+        values, rates = rng.normal(size=len(names)), rng.normal(size=len(names))
+        serialized.fields["position"][:] = values
+        serialized.fields["velocity"][:] = rates if with_rates else math.nan
+        check_serialized(serialized.to_bytes(*stamp_of(t)), C.named(t, names, values, rates if with_rates else None))
+
+
+def test_joint_state_needs_a_name():
+    from edt_ros import cdr
+
+    with pytest.raises(ValueError, match="at least one name"):
+        cdr.joint_state("", [])
+
+
+@pytest.mark.parametrize("width", [1, 2, 5, 33])
+@pytest.mark.parametrize("field_names", [("x", "y", "z", "s", "u", "v", "w", "tension", "strain"),
+                                         ("x", "y", "z"), ("intensity",), ("ab", "cde", "f", "ghij")])
+@pytest.mark.parametrize("frame_id", ["edt_tether", "map"])
+def test_point_cloud(width, field_names, frame_id):
+    import array
+
+    from sensor_msgs.msg import PointCloud2, PointField
+
+    from edt_ros import cdr
+    from edt_ros import convert as C
+
+    serialized = cdr.point_cloud(frame_id, field_names, width)
+    points = np.random.default_rng(width).normal(0.0, 1e6, (width, len(field_names)))
+    serialized.fields["points"][:] = points
+    data = array.array("B")
+    data.frombytes(points.tobytes())
+    msg = PointCloud2(header=C.header(3.25, frame_id), height=1, width=width, is_bigendian=False,
+                      point_step=8 * len(field_names), row_step=8 * len(field_names) * width, is_dense=True,
+                      fields=[PointField(name=n, offset=8 * k, datatype=PointField.FLOAT64, count=1)
+                              for k, n in enumerate(field_names)])
+    msg.data = data
+    check_serialized(serialized.to_bytes(*stamp_of(3.25)), msg)
+
+
+@pytest.mark.parametrize("tether_points", [0, 1, 12])
+def test_sample_messages_are_the_convert_messages_of_the_sample(tether_points):
+    """Every per-sample message of the node, from a moved state, against convert's message objects."""
+    from edt_dynamics import state as S
+    from edt_dynamics.diagnostics import Sampler
+    from edt_dynamics.parameters import SimulationConfig
+    from edt_dynamics.simulation import Simulation
+    from edt_ros import convert as C
+
+    sim = Simulation(SimulationConfig().replace(discretization={"num_elements": 4}))
+    sim.set_current(1.5)
+    y = sim.advance(60.0)
+    s = np.linspace(0.0, sim.model.L, tether_points or 5)
+    messages = C.SampleMessages(sim.model, s)
+    t = 60.25
+    sample = Sampler(sim.model, s)(y)
+    tip = sim.model.layout.q.start + sim.model.tether.tip_row
+    expected = {
+        "clock": C.clock(t),
+        "pose_a": C.pose(t, sample.r_A_N, sample.quat_A),
+        "pose_b": C.pose(t, sample.r_B_N, sample.quat_B),
+        "cloud": C.tether_cloud(t, sample.points_rel_N, s, sample.displacement, sample.tension, sample.strain),
+        "libration": C.named(t, ["alpha", "beta"], y[S.LIBRATION], y[S.LIBRATION_RATE]),
+        "orbit": C.named(t, ["a", "e", "raan", "inc", "argp", "nu"], y[S.ORBIT]),
+        "current": C.named(t, ["applied", "commanded"], [1.5, -0.5]),
+        "tip": C.named(t, ["w_L"], [y[tip]], [y[tip + sim.model.tether.n_q]]),
+    }
+    for _ in range(2):  # refilling the same buffers gives the same bytes
+        got = dict(zip(messages.keys, messages.serialize(t, y, 1.5, -0.5), strict=True))
+        assert got.keys() == expected.keys()
+        for key, msg in expected.items():
+            check_serialized(got[key], msg)
+    assert np.any(sample.tension > 0) and np.all(sample.strain != 0)  # a state with something to compare
