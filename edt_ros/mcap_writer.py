@@ -12,8 +12,9 @@ indexes after each chunk, then at the end a data end record, a summary
 summary offsets and a footer with the summary CRC. With compression ``none``
 the two writers produce the same bytes (tests/test_mcap_log.py checks it).
 
-zstd chunks use level 1, not zstd's default 3: on the node's logs (float64
-clouds) it is ~1.5x faster and compresses as well (ratio 0.62 against 0.63).
+zstd chunks use the fast level -3, not zstd's default 3: on the node's logs
+(mostly float64 clouds, which hardly compress) it is ~5x faster for files ~2 %
+larger (ratio 0.63 against 0.62; lz4 is as fast at ratio 0.70).
 """
 
 from __future__ import annotations
@@ -54,6 +55,9 @@ try:
 except ImportError:  # pragma: no cover
     lz4_frame = None
 
+#: zstd level of the chunks (see the module docstring).
+ZSTD_LEVEL = -3
+
 #: Message record up to its data: opcode, record length, channel id, sequence, log time, publish time.
 _MESSAGE_HEAD = struct.Struct("<BQHIQQ")
 _MESSAGE_FIXED = _MESSAGE_HEAD.size - 9  # what the record length counts besides the data
@@ -72,7 +76,7 @@ def compressor(name: str) -> tuple[str, Callable[[bytes], bytes]]:
     if name == "zstd":
         if zstandard is None:
             raise UnsupportedCompressionError("zstandard")
-        return "zstd", zstandard.ZstdCompressor(level=1).compress
+        return "zstd", zstandard.ZstdCompressor(level=ZSTD_LEVEL).compress
     if name == "lz4":
         if lz4_frame is None:
             raise UnsupportedCompressionError("lz4")
