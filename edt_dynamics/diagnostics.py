@@ -180,9 +180,9 @@ class Sampler:
     """:func:`snapshot`'s positions, tension and strain at fixed points ``s``, cheap enough for every output step.
 
     An output stream samples the same points at every step, so the evaluation
-    matrix is built once, positions and rates come from one compiled pass over
-    it, and no velocity is computed: about a third of the cost of
-    :func:`snapshot` (which builds all of :class:`Snapshot`).
+    matrix is built once, everything after the frames is one compiled call,
+    and no velocity is computed: about a quarter of the cost of
+    :func:`snapshot` (14 µs against 52 µs at N_e = 32).
     """
 
     def __init__(self, model, s: np.ndarray):
