@@ -10,11 +10,14 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
 
 from . import state as S
+from ._jit import jit
 from .frames import cross, quat_to_dcm, skew
 from .model import make_frames
 from .orbit import position_velocity_N
+from .tether.discretisation import csr_matvec2
 from .tether.tension import tension
 
 
@@ -85,10 +88,7 @@ def snapshot(model, y: np.ndarray, s: np.ndarray | None = None) -> Snapshot:
     r_E = pos[0:3].copy()
     r_E[2] += s
     rdot_E = vel[0:3] + skew(fr.omega_EN) @ r_E  # inertial derivative, in F_E
-    T1, T2, T3, strain = tension(model.EA, model.c, pos[3], pos[4], pos[5], vel[3], vel[4], vel[5],
-                                 cfg.tether.slack)
-    along = T1 * pos[3] + T2 * pos[4] + T3 * (1.0 + pos[5])  # T . r': negative in compression
-    T_signed = np.copysign(np.sqrt(T1**2 + T2**2 + T3**2), along)
+    T_signed, strain = _signed_tension(model.EA, model.c, cfg.tether.slack, pos, vel)
 
     r_L = model.L + float(tether.tip @ y[lay.q])
     r_L_dot = float(tether.tip @ y[lay.q_dot])
@@ -101,6 +101,106 @@ def snapshot(model, y: np.ndarray, s: np.ndarray | None = None) -> Snapshot:
         R_T_N=P_A_N[:, None] + C_NE @ r_E, V_T_N=V_PA_N[:, None] + C_NE @ rdot_E,
         r_E=r_E, displacement=pos[0:3], tension=T_signed, strain=strain,
     )
+
+
+@jit
+def _signed_tension(EA: float, c: float, slack: bool, pos: np.ndarray, vel: np.ndarray):
+    """Tension magnitude (negative in compression) and strain from the fields and their rates (rows 3-5: slopes)."""
+    T1, T2, T3, strain = tension(EA, c, pos[3], pos[4], pos[5], vel[3], vel[4], vel[5], slack)
+    along = T1 * pos[3] + T2 * pos[4] + T3 * (1.0 + pos[5])  # T . r': negative in compression
+    return np.copysign(np.sqrt(T1**2 + T2**2 + T3**2), along), strain
+
+
+@jit
+def _unit_quaternion(q):
+    """``q / |q|`` with the sign that makes the scalar part >= 0 (q and -q are the same attitude)."""
+    q = q / np.sqrt(q[0] ** 2 + q[1] ** 2 + q[2] ** 2 + q[3] ** 2)
+    return q if q[0] >= 0 else -q
+
+
+@jit
+def _rotate(C, v):
+    """``C @ v`` for 3 x 3 ``C`` (small enough that a loop beats a BLAS call)."""
+    out = np.empty(3)
+    for i in range(3):
+        out[i] = C[i, 0] * v[0] + C[i, 1] * v[1] + C[i, 2] * v[2]
+    return out
+
+
+@jit
+def _sample(y, C_EO, C_EN, r, i_qA, i_qB, i_q, n_q, indptr, indices, data, tip, s, pA, pB, L, EA, c, slack):
+    """:class:`Sample` fields for state ``y`` and its frames, in one compiled call (see :meth:`Sampler.__call__`)."""
+    C_NE = C_EN.T
+    # G_A is at r along o3, whose F_N components are row 2 of C_ON = C_EO^T C_EN (cheaper than the orbit's state)
+    r_A = r * _rotate(C_NE, C_EO[:, 2])
+    quat_A, quat_B = _unit_quaternion(y[i_qA:i_qA + 4]), _unit_quaternion(y[i_qB:i_qB + 4])
+    q, q_dot = y[i_q:i_q + n_q], y[i_q + n_q:i_q + 2 * n_q]
+    r_L = L + np.sum(tip * q)
+    P_A = r_A + _rotate(quat_to_dcm(quat_A), pA)
+    r_B = P_A + C_NE[:, 2] * r_L - _rotate(quat_to_dcm(quat_B), pB)
+    n = s.size
+    pos, vel = csr_matvec2(indptr, indices, data, q, q_dot)
+    pos, vel = pos.reshape(6, n), vel.reshape(6, n)
+    tension_, strain = _signed_tension(EA, c, slack, pos, vel)
+    rel = np.empty((3, n))
+    for j in range(n):  # C_NE @ r_E, r_E = (u, v, s + w)
+        x, y_, z = pos[0, j], pos[1, j], s[j] + pos[2, j]
+        for i in range(3):
+            rel[i, j] = C_NE[i, 0] * x + C_NE[i, 1] * y_ + C_NE[i, 2] * z
+    return r_A, quat_A, r_B, quat_B, rel, pos[0:3], tension_, strain
+
+
+@dataclass
+class Sample:
+    """What an output needs of a state (see :class:`Sampler`); positions in F_N components (m).
+
+    Attributes
+    ----------
+    r_A_N, r_B_N : (3,) arrays
+        Positions of G_A and G_B.
+    quat_A, quat_B : (4,) arrays
+        Unit scalar-first quaternions body -> F_N, scalar part >= 0 (the state's, normalised).
+    points_rel_N : (3, n) array
+        Tether points relative to P_A (``Snapshot.R_T_N - Snapshot.P_A_N``).
+    displacement, tension, strain
+        As in :class:`Snapshot`.
+    """
+
+    r_A_N: np.ndarray
+    quat_A: np.ndarray
+    r_B_N: np.ndarray
+    quat_B: np.ndarray
+    points_rel_N: np.ndarray
+    displacement: np.ndarray
+    tension: np.ndarray
+    strain: np.ndarray
+
+
+class Sampler:
+    """:func:`snapshot`'s positions, tension and strain at fixed points ``s``, cheap enough for every output step.
+
+    An output stream samples the same points at every step, so the evaluation
+    matrix is built once, everything after the frames is one compiled call,
+    and no velocity is computed: about a quarter of the cost of
+    :func:`snapshot` (14 µs against 52 µs at N_e = 32).
+    """
+
+    def __init__(self, model, s: np.ndarray):
+        self.model = model
+        self.s = np.array(s, dtype=float)
+        matrix = sp.csr_matrix(model.tether.evaluator(self.s))
+        matrix.sort_indices()
+        cfg, lay = model.config, model.layout
+        self._constants = (
+            S.QUAT_A.start, S.QUAT_B.start, lay.q.start, lay.n_q, matrix.indptr, matrix.indices,
+            matrix.data.astype(float), np.ascontiguousarray(model.tether.tip, dtype=float), self.s,
+            np.array(cfg.body_a.attachment, dtype=float), np.array(cfg.body_b.attachment, dtype=float),
+            model.L, model.EA, model.c, cfg.tether.slack,
+        )
+
+    def __call__(self, y: np.ndarray) -> Sample:
+        fr = make_frames(y[S.ORBIT], y[S.LIBRATION_STATE], self.model.mu)
+        return Sample(*_sample(y, fr.C_EO, fr.C_EN, fr.r, *self._constants))
 
 
 def total_energy(model, y: np.ndarray) -> dict:

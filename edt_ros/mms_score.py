@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from edt_dynamics.config import load_config
-from edt_dynamics.mms import fem_solution
+from edt_dynamics.mms import SOLUTIONS
 from edt_dynamics.mms.study import COMPONENTS, observed_orders, rms_errors
 
 CLOUD_TOPIC = "/edt_sim/tether/points"
@@ -62,8 +62,9 @@ def score_log(path: str | Path) -> dict:
     from .mcap_log import read_log
 
     meta = log_metadata(path)
-    if meta.get("mms", {}).get("solution", "none") != "fem":
-        raise ValueError(f"{path} is not a manufactured-solution run (start the node with sim.mms: fem)")
+    name = meta.get("mms", {}).get("solution", "none")
+    if name not in SOLUTIONS:
+        raise ValueError(f"{path} is not a manufactured-solution run (start the node with sim.mms: fem or amm)")
     config = log_config(meta)
     clouds = read_log(path).get(CLOUD_TOPIC, [])
     samples = [(t_ns * 1e-9, _cloud_fields(msg)) for t_ns, msg in clouds if t_ns > 0]
@@ -72,8 +73,8 @@ def score_log(path: str | Path) -> dict:
     times = np.array([t for t, _ in samples])
     s = samples[0][1][:, 3]
     displacements = np.array([f[:, 4:7].T for _, f in samples])  # (n_t, 3, n_s)
-    error = rms_errors(fem_solution(config), times, s, displacements)
-    return {"num_elements": config.discretization.num_elements, "error": error,
+    error = rms_errors(SOLUTIONS[name](config), times, s, displacements)
+    return {"solution": name, "num_elements": config.discretization.num_elements, "error": error,
             "samples": int(times.size), "points": int(s.size)}
 
 

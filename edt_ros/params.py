@@ -44,9 +44,9 @@ class NodeParameters(Validated):
     log_path: str = param("", doc="MCAP file; empty = results/edt_sim_<UTC time>.mcap. Never overwritten")
     progress_every: float = param(0.1, ge=0.0, le=1.0, doc="Log progress every this fraction of the duration; 0 = off")
     mms: str = param(
-        "none", choices=("none", "fem"),
-        doc="fem: run the FEM manufactured-solution problem (paper eqs. 74-78) instead of the physical one; "
-        "the log then carries what edt-analyze needs to score it",
+        "none", choices=("none", "fem", "amm"),
+        doc="fem / amm: run the FEM (paper eqs. 74-78) or the AMM (eqs. 82-84) manufactured-solution problem "
+        "instead of the physical one; the log then carries what edt-analyze needs to score it",
     )
 
     def _check_consistency(self) -> None:

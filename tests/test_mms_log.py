@@ -15,13 +15,13 @@ ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 
 
-def mms_log(tmp_path: Path, num_elements: int) -> Path:
-    log = tmp_path / f"mms_{num_elements}.mcap"
+def mms_log(tmp_path: Path, num_elements: int, *extra: str) -> Path:
+    log = tmp_path / f"mms_{num_elements}{len(extra)}.mcap"
     env = dict(os.environ, ROS_LOG_DIR=str(tmp_path / "roslog"))
     env.pop("_ROS_WHEELS_BOOTSTRAP_COMPLETE", None)
     proc = subprocess.run(
         [str(BIN / "edt-sim"), "--ros-args", "--params-file", str(ROOT / "config" / "mms_fem.yaml"),
-         "-p", f"discretization.num_elements:={num_elements}", "-p", f"sim.log_path:={log}"],
+         "-p", f"discretization.num_elements:={num_elements}", "-p", f"sim.log_path:={log}", *extra],
         env=env, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     return log
@@ -72,3 +72,13 @@ def test_edt_analyze_writes_the_convergence_table_from_logs(tmp_path, rclpy_modu
     assert "order" in capsys.readouterr().out
     per_log = json.loads((tmp_path / "out" / logs[1].stem / "summary.json").read_text())
     assert per_log["mms"]["error"]["u"] == pytest.approx(ref["u"]["error"][1], rel=0.01)
+
+
+def test_amm_mms_log_reproduces_the_manufactured_solution(tmp_path, rclpy_module):
+    """sim.mms: amm with the AMM: the discrete solution is the manufactured one (Sec. III.B), seen from the log."""
+    from edt_ros.mms_score import score_log
+
+    log = mms_log(tmp_path, 2, "-p", "discretization.method:=amm", "-p", "sim.mms:=amm")
+    score = score_log(log)
+    assert score["solution"] == "amm" and score["samples"] == 64
+    assert max(score["error"].values()) < 1e-6  # m; the FEM at N_e = 2 is off by metres on the FEM solution

@@ -211,3 +211,7 @@ def amm_solution(config, A=(50.0, 25.0, 10.0, 2 * math.pi / 180, math.pi / 180))
         alpha=fem.alpha,
         beta=fem.beta,
     )
+
+
+#: Manufactured solutions by name (the node's ``sim.mms``, the log scorer).
+SOLUTIONS = {"fem": fem_solution, "amm": amm_solution}
