@@ -122,7 +122,9 @@ class EDTSimNode(Node):
         self._outputs = C.SampleMessages(self.sim.model, self._s_points)
 
     def _cloud_points(self) -> np.ndarray:
-        n = self.settings.tether_points or self.config.discretization.num_elements + 1
+        d = self.config.discretization
+        default = d.num_elements + 1 if d.method == "fem" else 4 * max(d.transverse_modes, d.longitudinal_modes) + 1
+        n = self.settings.tether_points or default
         return np.linspace(0.0, self.config.tether.length, n)
 
     def _open_log(self):

@@ -39,7 +39,10 @@ class NodeParameters(Validated):
     )
     safe_current: float = param(0.0, ge=-100.0, le=100.0, units="A", doc="Current applied after a command timeout")
     publish_every: int = param(1, ge=1, le=100000, doc="Publish outputs every this many ticks")
-    tether_points: int = param(0, ge=0, le=10001, doc="Points in the tether cloud; 0 = the FEM nodes")
+    tether_points: int = param(
+        0, ge=0, le=10001,
+        doc="Points in the tether cloud; 0 = the FEM nodes (fem) or 4 max(N_T, N_L) + 1 uniform points (amm)",
+    )
     log: bool = param(True, doc="Write an MCAP log of every topic published and every command received")
     log_path: str = param("", doc="MCAP file; empty = results/edt_sim_<UTC time>.mcap. Never overwritten")
     progress_every: float = param(0.1, ge=0.0, le=1.0, doc="Log progress every this fraction of the duration; 0 = off")
