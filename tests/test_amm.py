@@ -13,8 +13,8 @@ from edt_dynamics.mms import amm_solution
 from edt_dynamics.mms.exactness import amm_exactness, exact_coordinates
 from edt_dynamics.model import EDTModel
 from edt_dynamics.parameters import ParameterError, SimulationConfig
-from edt_dynamics.studies.conditioning import conditioning_study
-from edt_dynamics.studies.crosscheck import cross_check
+from edt_dynamics.studies.conditioning import conditioning_study, physical_run
+from edt_dynamics.studies.crosscheck import cross_check, histories
 from edt_dynamics.tether import amm, quadrature
 
 L = 20000.0
@@ -108,7 +108,6 @@ def test_monomial_and_orthonormal_runs_agree_when_well_conditioned():
     base = {"scenario": {"duration": 40.0}, "integrator": {"rtol": 1e-10, "atol": 1e-10}}
     runs = {}
     for b in amm.BASES:
-        from edt_dynamics.studies.crosscheck import histories
         runs[b] = histories(amm_config(4, 4, b).replace(**base), 5.0)
     np.testing.assert_allclose(runs["monomial"][:, :2], runs["orthonormal"][:, :2], atol=1e-9)
     np.testing.assert_allclose(runs["monomial"][:, 2], runs["orthonormal"][:, 2], atol=1e-5)
@@ -125,7 +124,6 @@ def test_conditioning_study_small():
 
 
 def test_conditioning_run_reports_an_exhausted_budget():
-    from edt_dynamics.studies.conditioning import physical_run
     res = physical_run(amm_config(3, 3, "orthonormal").replace(scenario={"duration": 30.0}), max_steps=50,
                        max_wall_s=60.0)
     assert not res["bounded"] and "step budget of 50" in res["reason"] and res["nsteps"] == 50
@@ -160,7 +158,7 @@ def test_cli_amm_writes_json_and_plot(tmp_path, capsys):
     assert rc == 0
     data = json.loads((tmp_path / "amm_exactness.json").read_text())
     assert data["points"] == [11, 21] and all(len(data[c]["error"]) == 2 for c in "uvw")
-    assert data[ "w"]["error"][1] < data["w"]["error"][0]
+    assert data["w"]["error"][1] < data["w"]["error"][0]
     assert (tmp_path / "amm_exactness.png").stat().st_size > 10_000
     assert "relative" in capsys.readouterr().out
 
