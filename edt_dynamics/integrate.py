@@ -201,8 +201,7 @@ class IDAIntegrator(Integrator):
         t_internal = self.t
         while t_internal < t:
             res = self._solver.step(t, method="onestep")
-            if not res.success:
-                raise IntegrationError(f"IDA failed at t = {float(np.atleast_1d(res.t)[0]):.9g} s: {res.message}")
+            _check_success(res)
             t_internal = float(np.atleast_1d(res.t)[0])
             self._fresh = False
             self.work.nsteps = self._nsteps0 + self._steps.accepted
@@ -230,13 +229,18 @@ class IDAIntegrator(Integrator):
             self._step_within_budget(t)
         res = self._solver.step(t, method="normal")  # steps past t, then interpolates inside the last step
         self._fresh = not self._steps.attempted
-        if not res.success:
-            raise IntegrationError(f"IDA failed at t = {float(np.atleast_1d(res.t)[0]):.9g} s: {res.message}")
+        _check_success(res)
         self.work.nsteps = self._nsteps0 + self._steps.accepted
         self._collect()
         self.t, self.y = float(t), np.array(np.atleast_2d(res.y)[0])
         self.work.wall_s += time.perf_counter() - start
         return self.y
+
+
+def _check_success(res) -> None:
+    """Raise :class:`IntegrationError` with the solver's message if an IDA step failed."""
+    if not res.success:
+        raise IntegrationError(f"IDA failed at t = {float(np.atleast_1d(res.t)[0]):.9g} s: {res.message}")
 
 
 class ScipyIntegrator(Integrator):

@@ -135,6 +135,11 @@ def _exact_rule(length: float) -> tuple[np.ndarray, np.ndarray]:
     return xi * length, w * length
 
 
+def _gram(N: np.ndarray, w: np.ndarray, length: float) -> np.ndarray:
+    """``(1/L) int N_i N_j ds`` for modes ``N`` sampled at the points of weights ``w``."""
+    return (N * w) @ N.T / length
+
+
 def _mass_matrix(modes: ModeSet) -> sp.csc_matrix:
     """Normalised mass ``(1/L) int N_i N_j ds`` per component, eqs. (34), (35), (41), with row (40).
 
@@ -143,8 +148,9 @@ def _mass_matrix(modes: ModeSet) -> sp.csc_matrix:
     s, w = _exact_rule(modes.length)
     M = np.zeros((modes.n_q, modes.n_q))
     for cols, (N, _) in zip(modes.columns(), modes.modes(s), strict=True):
-        M[cols, cols] = (N * w) @ N.T / modes.length
-    M[modes.tip_row] = _tip_row(modes)
+        M[cols, cols] = _gram(N, w, modes.length)
+    tip = _tip_values(modes)
+    M[modes.tip_row] = tip / np.linalg.norm(tip)
     return sp.csc_matrix(M)
 
 
@@ -153,11 +159,6 @@ def _tip_values(modes: ModeSet) -> np.ndarray:
     tip = np.zeros(modes.n_q)
     tip[modes.columns()[2]] = modes.modes(np.array([modes.length]))[2][0][:, 0]
     return tip
-
-
-def _tip_row(modes: ModeSet) -> np.ndarray:
-    tip = _tip_values(modes)
-    return tip / np.linalg.norm(tip)
 
 
 def longitudinal_matrices(length: float, n_longitudinal: int, basis: str) -> tuple[np.ndarray, np.ndarray]:
@@ -170,8 +171,7 @@ def longitudinal_matrices(length: float, n_longitudinal: int, basis: str) -> tup
     cols = modes.columns()[2]
     assembled = _mass_matrix(modes).toarray()[cols, cols]
     s, w = _exact_rule(length)
-    N = modes.modes(s)[2][0]
-    return assembled, (N * w) @ N.T / length
+    return assembled, _gram(modes.modes(s)[2][0], w, length)
 
 
 def build_amm(length: float, n_transverse: int, n_longitudinal: int, basis: str, rule: str,
@@ -197,13 +197,14 @@ def build_amm(length: float, n_transverse: int, n_longitudinal: int, basis: str,
     basis_q = modes.basis_at(s)
     at_end = modes.basis_at(np.array([0.0, length])).toarray().reshape(6, 2, modes.n_q)
     end_values = at_end[0:3, 1].T  # (n_q, 3): test functions at s = L, by component
+    tip = _tip_values(modes)
     return TetherDiscretisation(
         name="amm", length=length, n_q=modes.n_q, s=s, weights=weights, basis=basis_q,
-        mass=_mass_matrix(modes), tip_row=modes.tip_row, tip=_tip_values(modes),
+        mass=_mass_matrix(modes), tip_row=modes.tip_row, tip=tip,
         end_slopes=at_end[3:6].transpose(1, 0, 2), labels=modes.labels, evaluator=modes.basis_at,
         fit=lambda fields: _project(modes, fields),
         test=sp.csr_matrix(basis_q.T) / length, end_test=end_values / length,
-        tip_scale=1.0 / np.linalg.norm(_tip_values(modes)),
+        tip_scale=1.0 / np.linalg.norm(tip),
     )
 
 
