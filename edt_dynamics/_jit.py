@@ -9,7 +9,10 @@ from __future__ import annotations
 
 import os
 
-if os.environ.get("EDT_NO_JIT") == "1":
+#: False when ``EDT_NO_JIT=1``: then C callbacks must be plain ctypes functions too
+ENABLED = os.environ.get("EDT_NO_JIT") != "1"
+
+if not ENABLED:
     def jit(func):
         return func
 else:

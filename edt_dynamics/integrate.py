@@ -1,10 +1,10 @@
 """Time integration: SUNDIALS IDA on the residual form (fast), scipy on the explicit form (reference).
 
-The fast path keeps the mass matrix on the left (``M q'' = f``) and hands IDA
-the structural sparsity of the residual's Jacobian
-(:meth:`EDTModel.jacobian_sparsity`); IDA colours the columns, builds the
-Jacobian from one residual call per colour and factors it with sparse LU
-(SuperLU_MT). The reference path is what one would write first: scipy's
+The fast path keeps the mass matrix on the left (``M q'' = f``); the
+Jacobian is built by coloured finite differences on the structural sparsity
+of the residual (:meth:`EDTModel.jacobian_sparsity`) and factored by a
+structured LU that knows the problem's blocks (:mod:`newton_matrix`), which
+IDA calls through :mod:`edt_dynamics.sundials`. The reference path is what one would write first: scipy's
 ``solve_ivp``-family BDF/Radau on ``y' = F(t, y)`` with a dense
 finite-difference Jacobian.
 
@@ -16,14 +16,16 @@ losing accuracy; :meth:`Integrator.restart` re-initialises at a discontinuity
 
 from __future__ import annotations
 
-import math
-import os
 import time
-import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.integrate import BDF, Radau
+
+from .jacobian import ColouredJacobian
+from .newton_matrix import NewtonMatrix
+from .residual_callback import repack, residual_table
+from .sundials import IDASolver
 
 
 class IntegrationError(RuntimeError):
@@ -94,132 +96,76 @@ class Integrator:
         raise NotImplementedError
 
 
-def _import_ida():
-    """sksundae's IDA class, with its OpenMP runtime limited to one thread.
-
-    SuperLU_MT runs its factorisation as an OpenMP loop over its ``nthreads``
-    (1 here) without a ``num_threads`` clause, so the OpenMP runtime bundled
-    with sksundae (libgomp) starts a team of one thread per core anyway; the
-    extra threads only join the barrier and then spin. On a busy machine every
-    factorisation waits for a descheduled thread: an MMS level at N_e = 2 took
-    0.29 s instead of 0.04 s on a loaded 2-core machine. libgomp reads
-    ``OMP_NUM_THREADS`` once, when sksundae first loads it; a value the user
-    set is kept.
-    """
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
-    from sksundae.ida import IDA
-
-    return IDA
-
-
-class _StepCounter:
-    """The residual that IDA calls, counting IDA's accepted steps from the times it is called at.
-
-    sksundae 1.2 does not report IDA's step count. Counting ``onestep`` calls
-    instead costs ~10 us a step in sksundae's glue (a ``normal`` call takes all
-    the steps to an output time inside SUNDIALS), and it over-counts: after an
-    output time IDA's next ``onestep`` call hands back the step already taken.
-    IDA evaluates the residual only at the time t_n + h of the step it
-    attempts (the Jacobian's differences use that time too); a rejected
-    attempt is retried from t_n with a smaller h, and an accepted one is
-    followed by one at a later time. So each rise of the attempted time marks
-    one accepted step, and the last attempt before IDA returns successfully
-    was accepted.
-    """
-
-    def __init__(self, residual):
-        self.residual = residual
-        self.reset()
-
-    def reset(self) -> None:
-        """Forget the attempts (at a restart)."""
-        self.rises = 0
-        self.last = math.inf
-
-    def __call__(self, t, y, yp, res):
-        if t > self.last:
-            self.rises += 1
-        self.last = t
-        self.residual(t, y, yp, res)
-
-    @property
-    def attempted(self) -> bool:
-        """IDA has attempted a step since the last reset."""
-        return self.last < math.inf
-
-    @property
-    def accepted(self) -> int:
-        """Steps accepted since the last reset, once IDA has returned successfully."""
-        return self.rises + self.attempted
-
-
-#: IDA objects that were initialised but could not be stepped before release.
-#: sksundae 1.2 crashes (SuperLU_MT free) when an IDA object that was
-#: initialised but never stepped is deallocated; see IDAIntegrator.__del__.
-_NEVER_STEPPED: list = []
-
-
 class IDAIntegrator(Integrator):
-    """SUNDIALS IDA (variable-order BDF) with a sparse direct linear solver."""
+    """SUNDIALS IDA (variable-order BDF) with the structured Newton solve of :mod:`newton_matrix`.
+
+    The Jacobian comes from :class:`ColouredJacobian` (coloured finite
+    differences on the model's sparsity, reused across steps) and is factored
+    by :class:`NewtonMatrix` when IDA asks for it; IDA calls the compiled
+    solve directly (:mod:`edt_dynamics.sundials`).
+    """
 
     name = "ida"
-    _fresh = False
-
-    def __del__(self):
-        # Work around the sksundae crash above: take one internal step so the
-        # linear solver is set up before the object is freed.
-        if self._fresh:
-            try:
-                self._solver.step(self.t + 1.0, method="onestep")
-            except Exception:  # noqa: BLE001 - last resort: keep it alive instead
-                _NEVER_STEPPED.append(self._solver)
 
     def __init__(self, model, rtol: float, atol: float, max_step: float = 0.0):
         super().__init__(model, rtol, atol, max_step)
-        from .jacobian import ColouredJacobian
-
-        IDA = _import_ida()
 
         self.sparsity = model.jacobian_sparsity()
         self.jacobian = ColouredJacobian(model, self.sparsity)
-        self._steps = _StepCounter(model.residual)
-        common = dict(rtol=rtol, atol=atol, max_step=max_step, max_num_steps=100_000)
-        with warnings.catch_warnings():
-            # sksundae notes that its own sparse FD Jacobian is replaced by ours: intended.
-            warnings.filterwarnings("ignore", message="Custom sparse Jacobian", category=UserWarning)
-            self._solver = IDA(self._steps, linsolver="sparse", sparsity=self.jacobian.pattern,
-                               jacfn=self.jacobian, **common)
+        self.newton = NewtonMatrix(self.jacobian.pattern, model.tether.n_q)
+        self._J = np.zeros(self.jacobian.pattern.nnz)
+        # IDA calls the compiled residual directly when the model's form allows it (physical or harmonic MMS)
+        self._residual_c = residual_table(model)
+        residual = model.residual if self._residual_c is None else self._residual_c[:2]
+        self._solver = IDASolver(model.layout.size, residual, self._factor, self.newton, rtol, atol,
+                                 max_step, max_num_steps=self.MAX_NUM_STEPS)
         self._n_rhs0 = model.n_rhs
-        self._nsteps0 = 0
+        self._nsteps0 = self._nres0 = 0
+
+    #: IDA's limit on the steps of one call (one output interval)
+    MAX_NUM_STEPS = 100_000
+
+    def _factor(self, t, y, yp, res, cj) -> int:
+        """IDA's Jacobian callback: evaluate J = dR/dy + cj dR/dy' and factor it (> 0: singular)."""
+        self.jacobian(t, y, yp, res, cj, self._J)
+        return self.newton.factor(self._J, cj)
+
+    def _ida_residuals(self) -> int:
+        """Residual calls IDA made to the compiled residual (the Python one counts itself in model.n_rhs)."""
+        return 0 if self._residual_c is None else self._solver.counter("NumResEvals")
 
     def _collect(self) -> None:
-        self.work.nfev = self.model.n_rhs - self._n_rhs0
+        self.work.nfev = self.model.n_rhs - self._n_rhs0 + self._nres0 + self._ida_residuals()
         self.work.njev = self.jacobian.n_evaluations
-
-    def _step_within_budget(self, t: float) -> None:
-        """Step by step up to t, checking the work budget after each step (slower: ~10 us a step)."""
-        t_internal = self.t
-        while t_internal < t:
-            res = self._solver.step(t, method="onestep")
-            _check_success(res)
-            t_internal = float(np.atleast_1d(res.t)[0])
-            self._fresh = False
-            self.work.nsteps = self._nsteps0 + self._steps.accepted
-            self._check_budget()
+        self.work.nsteps = self._nsteps0 + self._solver.counter("NumSteps")
 
     def restart(self, t: float, y: np.ndarray) -> None:
         start = time.perf_counter()
-        yp = self.model.rhs(t, y)  # consistent y' from the explicit chain
-        res = self._solver.init_step(t, np.array(y, dtype=float), yp)
-        if not res.success:
-            raise IntegrationError(f"IDA could not start at t = {t:g} s: {res.message}")
         self._collect()
-        self._fresh = True
-        self._steps.reset()
-        self._nsteps0 = self.work.nsteps
+        self._nsteps0 = self.work.nsteps  # IDAReInit zeroes IDA's counters
+        self._nres0 += self._ida_residuals()
+        if self._residual_c is not None:  # the inputs (current) may have changed
+            self._residual_keep = repack(self.model, self._residual_c[1])
+        yp = self.model.rhs(t, y)  # consistent y' from the explicit chain
+        self._solver.reinit(t, np.asarray(y, dtype=float), yp)
         self.work.nrestarts += 1
         self.t, self.y = float(t), np.array(y, dtype=float)
         self.work.wall_s += time.perf_counter() - start
+
+    def _fail(self, flag: int, t_reached: float) -> None:
+        message = self._solver.last_message or self._solver.flag_name(flag)
+        raise IntegrationError(f"IDA failed at t = {t_reached:.9g} s: {message} ({self._solver.flag_name(flag)})")
+
+    def _step_within_budget(self, t: float) -> None:
+        """Step by step up to t, checking the work budget after each step."""
+        t_internal = self.t
+        while t_internal < t:
+            flag, t_internal = self._solver.solve(t, one_step=True)
+            if flag < 0:
+                self._fail(flag, t_internal)
+            self.t = t_internal
+            self._collect()
+            self._check_budget()
 
     def advance(self, t: float) -> np.ndarray:
         if t < self.t:
@@ -227,20 +173,14 @@ class IDAIntegrator(Integrator):
         start = time.perf_counter()
         if self.step_budget is not None or self.wall_deadline is not None:
             self._step_within_budget(t)
-        res = self._solver.step(t, method="normal")  # steps past t, then interpolates inside the last step
-        self._fresh = not self._steps.attempted
-        _check_success(res)
-        self.work.nsteps = self._nsteps0 + self._steps.accepted
+        flag, t_reached = self._solver.solve(t)  # steps past t, then interpolates inside the last step
+        if flag < 0:
+            self._collect()
+            self._fail(flag, t_reached)
         self._collect()
-        self.t, self.y = float(t), np.array(np.atleast_2d(res.y)[0])
+        self.t, self.y = float(t), self._solver.y_view.copy()
         self.work.wall_s += time.perf_counter() - start
         return self.y
-
-
-def _check_success(res) -> None:
-    """Raise :class:`IntegrationError` with the solver's message if an IDA step failed."""
-    if not res.success:
-        raise IntegrationError(f"IDA failed at t = {float(np.atleast_1d(res.t)[0]):.9g} s: {res.message}")
 
 
 class ScipyIntegrator(Integrator):

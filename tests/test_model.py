@@ -142,7 +142,7 @@ def test_current_change_restarts_and_is_applied():
 
 
 def test_ida_step_count_is_exact_across_output_times():
-    """nsteps (read off the residual times) equals the number of IDA's own one-step returns.
+    """nsteps (IDA's own counter) equals the number of IDA's one-step returns of an uninterrupted run.
 
     The output times between do not change IDA's steps (no tstop), so a run
     with twelve outputs must count the steps of one uninterrupted run.
@@ -151,10 +151,10 @@ def test_ida_step_count_is_exact_across_output_times():
     sim = Simulation(cfg)
     for t in np.linspace(5.0, 60.0, 12):
         sim.advance(t)
-    reference = Simulation(cfg)  # kept alive: its release would take a step (IDAIntegrator.__del__)
-    solver = reference.integrator._solver
+    solver = Simulation(cfg).integrator._solver
     steps, t = 0, 0.0
     while t < 60.0:
-        t = solver.step(60.0, method="onestep").t
+        flag, t = solver.solve(60.0, one_step=True)
+        assert flag >= 0
         steps += 1
     assert sim.integrator.work.nsteps == steps > 50

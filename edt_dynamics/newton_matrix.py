@@ -1,0 +1,313 @@
+"""Structured LU of IDA's Newton matrix ``J = dR/dy + cj dR/dy'`` for the EDT residual form.
+
+The residual (:meth:`EDTModel.residual`) has three blocks of rows: the 24
+global equations, ``q' - q_dot = 0`` and ``M q_dot' = load``. In ``J`` the
+middle block is exactly ``[0, cj I, -I]``, so ``dq = (b_q + dq_dot) / cj``
+eliminates it, leaving a system in ``(dg, dq_dot)`` whose tether-tether part
+``A = J_vv + J_vq / cj`` couples only neighbouring coordinates (FEM) except
+for a few dense rows and columns: the coordinates of the end tension
+T(0, t), which reach every tether row through r_A'', and the global states,
+which reach every row through the frames.
+
+Those dense rows and columns form a *border* ``b``; the rest, the
+*interior* ``i``, is reordered by reverse Cuthill-McKee into a band. The
+reduced system ``[[A_bb, A_bi], [A_ib, A_ii]]`` is solved by block
+elimination: band LU of ``A_ii``, ``W = A_ii^-1 A_ib``, dense LU of the
+Schur complement ``S = A_bb - A_bi W`` (size of the border, ~40). Where no
+band is worth having (the AMM's global modes), everything is border and
+this is a dense LU.
+
+At N_e = 32 (n = 410) the border has 27 unknowns and the band half-width
+is 11; one factorisation takes ~0.25 ms and one solve ~13 us called from
+Python (less from C), where SuperLU_MT's general sparse LU was the largest
+single cost of an MMS run.
+
+All routines are compiled; :class:`NewtonMatrix` holds the workspace that
+both the factorisation (after each Jacobian) and the solve (each Newton
+iteration, called from C by :mod:`edt_dynamics.sundials`) work on.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import reverse_cuthill_mckee
+
+from . import state as S
+from ._jit import jit
+
+# Destinations of the entries of J (see NewtonMatrix._scatter_maps)
+_SKIP, _BB, _BI, _IB, _II = 0, 1, 2, 3, 4
+
+
+# --------------------------------------------------------------------------- band LU
+@jit
+def band_lu(ab, kl, ku, piv):
+    """LU with partial pivoting of a band matrix, in place (LINPACK ``dgbfa`` order).
+
+    Parameters
+    ----------
+    ab : (n, 2 kl + ku + 1) array
+        Row-window storage: ``A[i, j]`` at ``ab[i, j - i + kl]`` for
+        ``-kl <= j - i <= ku + kl`` (the extra ``kl`` diagonals take the
+        fill of row interchanges; zero on entry).
+    piv : (n,) int array
+        Out: the row swapped with row k at step k.
+
+    Returns
+    -------
+    int
+        0, or k + 1 if the pivot of column k is zero (singular matrix).
+    """
+    n = ab.shape[0]
+    width = kl + ku
+    for k in range(n):
+        last = min(k + kl, n - 1)
+        p, big = k, abs(ab[k, kl])
+        for i in range(k + 1, last + 1):
+            v = abs(ab[i, k - i + kl])
+            if v > big:
+                p, big = i, v
+        piv[k] = p
+        if big == 0.0:
+            return k + 1
+        right = min(k + width, n - 1)
+        if p != k:
+            for j in range(k, right + 1):
+                a, b = ab[k, j - k + kl], ab[p, j - p + kl]
+                ab[k, j - k + kl], ab[p, j - p + kl] = b, a
+        inv = 1.0 / ab[k, kl]
+        for i in range(k + 1, last + 1):
+            l_ik = ab[i, k - i + kl] * inv
+            ab[i, k - i + kl] = l_ik
+            if l_ik != 0.0:
+                for j in range(k + 1, right + 1):
+                    ab[i, j - i + kl] -= l_ik * ab[k, j - k + kl]
+    return 0
+
+
+@jit
+def band_solve(ab, kl, ku, piv, x):
+    """Solve ``A x = b`` in place with the factors of :func:`band_lu` (``x`` holds b on entry)."""
+    n = ab.shape[0]
+    width = kl + ku
+    for k in range(n):
+        p = piv[k]
+        if p != k:
+            x[k], x[p] = x[p], x[k]
+        xk = x[k]
+        if xk != 0.0:
+            for i in range(k + 1, min(k + kl, n - 1) + 1):
+                x[i] -= ab[i, k - i + kl] * xk
+    for k in range(n - 1, -1, -1):
+        acc = x[k]
+        for j in range(k + 1, min(k + width, n - 1) + 1):
+            acc -= ab[k, j - k + kl] * x[j]
+        x[k] = acc / ab[k, kl]
+
+
+# --------------------------------------------------------------------------- factor / solve
+@jit
+def factor(J, cj, kind, dest, is_q, n_b, kl, ku, Abb, Aib, ab, piv, Sbb, spiv, W,
+           bi_row, bi_col, bi_val, bi_entry, q_val, q_entry):
+    """Scatter the CSC data ``J`` into the reduced blocks and factor them.
+
+    Returns 0, or a positive number if a block is singular (IDA then retries
+    with a smaller step).
+    """
+    Abb[:, :] = 0.0
+    Aib[:, :] = 0.0
+    ab[:, :] = 0.0
+    inv_cj = 1.0 / cj
+    n_bw = kl + ku + kl + 1
+    for e in range(J.size):
+        k = kind[e]
+        if k == _SKIP:
+            continue
+        v = J[e] * inv_cj if is_q[e] else J[e]
+        d = dest[e]
+        if k == _BB:
+            Abb[d // n_b, d % n_b] += v
+        elif k == _IB:
+            Aib[d // n_b, d % n_b] += v
+        elif k == _II:
+            ab[d // n_bw, d % n_bw] += v
+    for m in range(bi_entry.size):
+        e = bi_entry[m]
+        bi_val[m] = J[e] * inv_cj if is_q[e] else J[e]
+    for m in range(q_entry.size):
+        q_val[m] = J[q_entry[m]] * inv_cj
+    n_i = ab.shape[0]
+    if n_i > 0:
+        info = band_lu(ab, kl, ku, piv)
+        if info != 0:
+            return info
+    # W = A_ii^-1 A_ib, one border column at a time (stored transposed: W[c] is column c)
+    Sbb[:, :] = 0.0
+    for r in range(n_b):
+        for c in range(n_b):
+            Sbb[r, c + n_b - 1 - r] = Abb[r, c]  # dense LU = band LU with kl = ku = n_b - 1
+    for c in range(n_b):
+        for r in range(n_i):
+            W[c, r] = Aib[r, c]
+        if n_i > 0:
+            band_solve(ab, kl, ku, piv, W[c])
+    for m in range(bi_row.size):
+        r, ci, v = bi_row[m], bi_col[m], bi_val[m]
+        for c in range(n_b):
+            Sbb[r, c + n_b - 1 - r] -= v * W[c, ci]
+    info = band_lu(Sbb, n_b - 1, n_b - 1, spiv)
+    return 0 if info == 0 else n_i + info
+
+
+@jit
+def solve(b, x, cj, n_q, n_b, kl, ku, pos, ab, piv, Sbb, spiv, W, bi_row, bi_col, bi_val,
+          q_row, q_col, q_val, zb, zi):
+    """Solve ``J x = b`` with the factors of :func:`factor` (``x`` may be ``b``).
+
+    ``pos[k]`` is the reduced position of tether coordinate k: ``< n_b`` in
+    the border, else ``n_b +`` its place in the band.
+    """
+    g = S.N_GLOBAL
+    q0, v0 = g, g + n_q
+    n_i = zi.size
+    for r in range(g):
+        zb[r] = b[r]
+    for k in range(n_q):
+        p = pos[k]
+        if p < n_b:
+            zb[p] = b[v0 + k]
+        else:
+            zi[p - n_b] = b[v0 + k]
+    for m in range(q_row.size):  # the q columns, through dq = (b_q + dq_dot) / cj
+        p = q_row[m]
+        v = q_val[m] * b[q0 + q_col[m]]
+        if p < n_b:
+            zb[p] -= v
+        else:
+            zi[p - n_b] -= v
+    if n_i > 0:
+        band_solve(ab, kl, ku, piv, zi)
+    for m in range(bi_row.size):
+        zb[bi_row[m]] -= bi_val[m] * zi[bi_col[m]]
+    band_solve(Sbb, n_b - 1, n_b - 1, spiv, zb)
+    for c in range(n_b):
+        zc = zb[c]
+        if zc != 0.0:
+            for r in range(n_i):
+                zi[r] -= W[c, r] * zc
+    inv_cj = 1.0 / cj
+    for r in range(g):
+        x_r = zb[r]
+        x[r] = x_r
+    for k in range(n_q):
+        p = pos[k]
+        dv = zb[p] if p < n_b else zi[p - n_b]
+        x[q0 + k] = (b[q0 + k] + dv) * inv_cj
+        x[v0 + k] = dv
+
+
+# --------------------------------------------------------------------------- structure
+def _border_and_band(reduced: sp.csr_matrix, n_q: int) -> tuple[np.ndarray, np.ndarray]:
+    """Tether coordinates in the border (dense rows or columns), and the band order of the rest."""
+    pattern = (abs(reduced) + abs(reduced).T).tocsr()
+    counts = np.diff(pattern.indptr)
+    typical = max(float(np.median(counts)), 1.0)
+    dense = counts > max(4.0 * typical, 16.0)
+    interior = np.nonzero(~dense)[0]
+    sub = pattern[interior][:, interior]
+    order = interior[reverse_cuthill_mckee(sp.csr_matrix(sub), symmetric_mode=True)] if interior.size else interior
+    border = np.nonzero(dense)[0]
+    return border, order
+
+
+class NewtonMatrix:
+    """Workspace of the structured LU for one model's Jacobian pattern.
+
+    Parameters
+    ----------
+    pattern : (n, n) sparse matrix
+        Structural non-zeros of J (:meth:`EDTModel.jacobian_sparsity`); its
+        CSC order is the order of the data passed to :meth:`factor`.
+    n_q : int
+        Number of tether coordinates (n = 24 + 2 n_q).
+    """
+
+    def __init__(self, pattern: sp.spmatrix, n_q: int):
+        pattern = sp.csc_matrix(pattern)
+        pattern.sort_indices()
+        self.n_q = n_q
+        g = S.N_GLOBAL
+        if pattern.shape != (g + 2 * n_q, g + 2 * n_q):
+            raise ValueError(f"pattern shape {pattern.shape} does not match n_q = {n_q}")
+        self.pattern = pattern
+        rows = pattern.indices.astype(np.int64)
+        cols = np.repeat(np.arange(pattern.shape[1]), np.diff(pattern.indptr)).astype(np.int64)
+        # reduced indices: globals 0..23, tether coordinate k -> 24 + k (q and q_dot columns merge)
+        keep = rows < g
+        keep |= rows >= g + n_q
+        red_row = np.where(rows < g, rows, rows - n_q)
+        red_col = np.where(cols < g, cols, np.where(cols < g + n_q, cols, cols - n_q))
+        m = g + n_q
+        reduced = sp.csr_matrix((np.ones(int(keep.sum())), (red_row[keep], red_col[keep])), shape=(m, m))
+        border_t, band_t = _border_and_band(reduced[g:, g:], n_q)
+        self.n_b = g + border_t.size
+        self.n_i = band_t.size
+        # reduced position of every reduced index (globals first, then border coordinates, then band)
+        place = np.empty(m, dtype=np.int64)
+        place[:g] = np.arange(g)
+        place[g + border_t] = g + np.arange(border_t.size)
+        place[g + band_t] = self.n_b + np.arange(self.n_i)
+        self.pos = place[g:].copy()
+        self._build_maps(rows, cols, keep, red_row, red_col, place)
+
+    def _build_maps(self, rows, cols, keep, red_row, red_col, place) -> None:
+        g, n_q, n_b = S.N_GLOBAL, self.n_q, self.n_b
+        pr, pc = place[red_row], place[red_col]
+        in_b_r, in_b_c = pr < n_b, pc < n_b
+        is_q = (cols >= g) & (cols < g + n_q)
+        band_off = np.where(keep & ~in_b_r & ~in_b_c, (pc - n_b) - (pr - n_b), 0)
+        self.kl = int(max(0, -band_off.min(initial=0)))
+        self.ku = int(max(0, band_off.max(initial=0)))
+        n_bw = 2 * self.kl + self.ku + 1
+        kind = np.full(rows.size, _SKIP, dtype=np.int64)
+        dest = np.zeros(rows.size, dtype=np.int64)
+        bb, ib, ii = keep & in_b_r & in_b_c, keep & ~in_b_r & in_b_c, keep & ~in_b_r & ~in_b_c
+        bi = keep & in_b_r & ~in_b_c
+        kind[bb], dest[bb] = _BB, pr[bb] * n_b + pc[bb]
+        kind[ib], dest[ib] = _IB, (pr[ib] - n_b) * n_b + pc[ib]
+        kind[ii], dest[ii] = _II, (pr[ii] - n_b) * n_bw + (pc[ii] - pr[ii] + self.kl)
+        kind[bi] = _BI
+        self.kind, self.dest, self.is_q = kind, dest, is_q
+        e_bi = np.nonzero(bi)[0]
+        self.bi_entry, self.bi_row, self.bi_col = e_bi, pr[e_bi], pc[e_bi] - n_b
+        e_q = np.nonzero(keep & is_q)[0]
+        self.q_entry, self.q_row, self.q_col = e_q, pr[e_q], cols[e_q] - g
+        n_i = self.n_i
+        self.Abb = np.zeros((n_b, n_b))
+        self.Aib = np.zeros((n_i, n_b))
+        self.ab = np.zeros((n_i, n_bw))
+        self.piv = np.zeros(n_i, dtype=np.int64)
+        self.Sbb = np.zeros((n_b, 3 * n_b - 2))
+        self.spiv = np.zeros(n_b, dtype=np.int64)
+        self.W = np.zeros((n_b, n_i))
+        self.bi_val = np.zeros(e_bi.size)
+        self.q_val = np.zeros(e_q.size)
+        self.zb = np.zeros(n_b)
+        self.zi = np.zeros(n_i)
+        self.cj = np.zeros(1)  # the cj of the last factorisation (read by the solve)
+
+    def factor(self, J: np.ndarray, cj: float) -> int:
+        """Factor J (CSC data in the pattern's order) for IDA's ``cj``; 0 on success."""
+        self.cj[0] = cj
+        return int(factor(J, cj, self.kind, self.dest, self.is_q, self.n_b, self.kl, self.ku, self.Abb, self.Aib,
+                          self.ab, self.piv, self.Sbb, self.spiv, self.W, self.bi_row, self.bi_col, self.bi_val,
+                          self.bi_entry, self.q_val, self.q_entry))
+
+    def solve(self, b: np.ndarray, x: np.ndarray | None = None) -> np.ndarray:
+        """``x = J^-1 b`` with the last factorisation."""
+        x = np.empty_like(b) if x is None else x
+        solve(b, x, self.cj[0], self.n_q, self.n_b, self.kl, self.ku, self.pos, self.ab, self.piv, self.Sbb,
+              self.spiv, self.W, self.bi_row, self.bi_col, self.bi_val, self.q_row, self.q_col, self.q_val,
+              self.zb, self.zi)
+        return x
