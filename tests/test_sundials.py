@@ -115,19 +115,16 @@ def _call_c_residual(address, table, t, y, yp):
 def test_compiled_residual_is_the_python_residual_bit_for_bit(case):
     if case in ("physical", "current"):
         model = EDTModel(SimulationConfig().replace(discretization={"num_elements": 6}))
-        if case == "current":
-            model.current = -1.25
-        y0 = Simulation(model.config).y if case == "physical" else None
+        y0 = Simulation(model.config).y
     else:
         cfg = mms_config(num_elements=5) if case == "fem-mms" else mms_config(
             SimulationConfig().replace(orbit={"eccentricity": 0.01}, discretization={**AMM, "quadrature": "gauss"}))
         solution = (fem_solution if case == "fem-mms" else amm_solution)(cfg)
         model = EDTModel(cfg, ManufacturedForcing(solution))
         y0 = solution.initial_state(model)
-    if y0 is None:
-        y0 = Simulation(SimulationConfig().replace(discretization={"num_elements": 6})).y
     address, table, keep = RC.residual_table(model)
-    if case == "current":
+    if case == "current":  # a new current command: the integrator repacks the table at its restart
+        model.current = model.current - 1.25
         keep = RC.repack(model, table)
     rng = np.random.default_rng(11)
     for _ in range(3):
