@@ -7,7 +7,8 @@ Reference configuration = the paper's setup as one would first write it with
 this code: Simpson's rule with 101 points per element, scipy's BDF on the
 explicit form with a dense finite-difference Jacobian. Fast configuration =
 the defaults: Gauss-Legendre 5 points, SUNDIALS IDA on the residual form with
-the coloured sparse Jacobian. Both use the same compiled model, so every
+the coloured sparse Jacobian and the structured Newton LU, IDA calling the
+compiled residual and solve directly. Both use the same compiled model, so every
 ratio is the effect of quadrature, solver and structure alone. Numba
 compilation is done (and cached) before anything is timed.
 
@@ -153,11 +154,13 @@ def main() -> int:
     # 2. the FEM MMS study at rtol = atol = 1e-12, both configurations
     elements = [2, 4, 8] if quick else [2, 4, 8, 16, 32]
     size = f"N_e={elements[0]}..{elements[-1]}"
-    ref = fem_study(elements, **REFERENCE)
-    fast = fem_study(elements, **FAST)
-    row("FEM MMS study (reference: simpson-101, scipy BDF)", size, ref["settings"]["wall_s"])
-    row("FEM MMS study (fast: gauss-5, IDA sparse)", size, fast["settings"]["wall_s"],
-        ref["settings"]["wall_s"] / fast["settings"]["wall_s"], "reference / fast")
+    repeats = 3  # best of three for both: the fast study is short enough for scheduling noise to matter
+    ref = min((fem_study(elements, **REFERENCE) for _ in range(repeats)), key=lambda r: r["settings"]["wall_s"])
+    fast = min((fem_study(elements, **FAST) for _ in range(repeats)), key=lambda r: r["settings"]["wall_s"])
+    row("FEM MMS study (reference: simpson-101, scipy BDF)", size, ref["settings"]["wall_s"], None,
+        f"best of {repeats}, setup and scoring included")
+    row("FEM MMS study (fast: gauss-5, IDA + structured LU)", size, fast["settings"]["wall_s"],
+        ref["settings"]["wall_s"] / fast["settings"]["wall_s"], f"reference / fast, best of {repeats}")
     for k, ne in enumerate(elements):
         wr, wf = ref["work"][k], fast["work"][k]
         row("  MMS level, reference", f"N_e={ne}", wr["wall_s"], None,

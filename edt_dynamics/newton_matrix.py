@@ -106,32 +106,57 @@ def band_solve(ab, kl, ku, piv, x):
         x[k] = acc / ab[k, kl]
 
 
+@jit
+def band_solve_many(ab, kl, ku, piv, X):
+    """Solve ``A X = B`` in place for the columns of ``X`` (n, m), B on entry (rows updated whole: SIMD)."""
+    n, m = X.shape
+    width = kl + ku
+    for k in range(n):
+        p = piv[k]
+        if p != k:
+            for c in range(m):
+                X[k, c], X[p, c] = X[p, c], X[k, c]
+        for i in range(k + 1, min(k + kl, n - 1) + 1):
+            l_ik = ab[i, k - i + kl]
+            if l_ik != 0.0:
+                for c in range(m):
+                    X[i, c] -= l_ik * X[k, c]
+    for k in range(n - 1, -1, -1):
+        for j in range(k + 1, min(k + width, n - 1) + 1):
+            u_kj = ab[k, j - k + kl]
+            if u_kj != 0.0:
+                for c in range(m):
+                    X[k, c] -= u_kj * X[j, c]
+        inv = 1.0 / ab[k, kl]
+        for c in range(m):
+            X[k, c] *= inv
+
+
 # --------------------------------------------------------------------------- factor / solve
 @jit
-def factor(J, cj, kind, dest, is_q, n_b, kl, ku, Abb, Aib, ab, piv, Sbb, spiv, W,
+def factor(J, cj, kind, dest_r, dest_c, is_q, n_b, kl, ku, Abb, ab, piv, Sbb, spiv, W,
            bi_row, bi_col, bi_val, bi_entry, q_val, q_entry):
     """Scatter the CSC data ``J`` into the reduced blocks and factor them.
 
+    ``W`` (n_i, n_b) receives ``A_ib`` and is overwritten by ``A_ii^-1 A_ib``.
     Returns 0, or a positive number if a block is singular (IDA then retries
     with a smaller step).
     """
     Abb[:, :] = 0.0
-    Aib[:, :] = 0.0
+    W[:, :] = 0.0
     ab[:, :] = 0.0
     inv_cj = 1.0 / cj
-    n_bw = kl + ku + kl + 1
     for e in range(J.size):
         k = kind[e]
         if k == _SKIP:
             continue
         v = J[e] * inv_cj if is_q[e] else J[e]
-        d = dest[e]
         if k == _BB:
-            Abb[d // n_b, d % n_b] += v
+            Abb[dest_r[e], dest_c[e]] += v
         elif k == _IB:
-            Aib[d // n_b, d % n_b] += v
+            W[dest_r[e], dest_c[e]] += v
         elif k == _II:
-            ab[d // n_bw, d % n_bw] += v
+            ab[dest_r[e], dest_c[e]] += v
     for m in range(bi_entry.size):
         e = bi_entry[m]
         bi_val[m] = J[e] * inv_cj if is_q[e] else J[e]
@@ -142,20 +167,15 @@ def factor(J, cj, kind, dest, is_q, n_b, kl, ku, Abb, Aib, ab, piv, Sbb, spiv, W
         info = band_lu(ab, kl, ku, piv)
         if info != 0:
             return info
-    # W = A_ii^-1 A_ib, one border column at a time (stored transposed: W[c] is column c)
+        band_solve_many(ab, kl, ku, piv, W)
     Sbb[:, :] = 0.0
     for r in range(n_b):
         for c in range(n_b):
             Sbb[r, c + n_b - 1 - r] = Abb[r, c]  # dense LU = band LU with kl = ku = n_b - 1
-    for c in range(n_b):
-        for r in range(n_i):
-            W[c, r] = Aib[r, c]
-        if n_i > 0:
-            band_solve(ab, kl, ku, piv, W[c])
-    for m in range(bi_row.size):
+    for m in range(bi_row.size):  # S = A_bb - A_bi W
         r, ci, v = bi_row[m], bi_col[m], bi_val[m]
         for c in range(n_b):
-            Sbb[r, c + n_b - 1 - r] -= v * W[c, ci]
+            Sbb[r, c + n_b - 1 - r] -= v * W[ci, c]
     info = band_lu(Sbb, n_b - 1, n_b - 1, spiv)
     return 0 if info == 0 else n_i + info
 
@@ -191,11 +211,11 @@ def solve(b, x, cj, n_q, n_b, kl, ku, pos, ab, piv, Sbb, spiv, W, bi_row, bi_col
     for m in range(bi_row.size):
         zb[bi_row[m]] -= bi_val[m] * zi[bi_col[m]]
     band_solve(Sbb, n_b - 1, n_b - 1, spiv, zb)
-    for c in range(n_b):
-        zc = zb[c]
-        if zc != 0.0:
-            for r in range(n_i):
-                zi[r] -= W[c, r] * zc
+    for r in range(n_i):
+        acc = 0.0
+        for c in range(n_b):
+            acc += W[r, c] * zb[c]
+        zi[r] -= acc
     inv_cj = 1.0 / cj
     for r in range(g):
         x_r = zb[r]
@@ -269,28 +289,26 @@ class NewtonMatrix:
         band_off = np.where(keep & ~in_b_r & ~in_b_c, (pc - n_b) - (pr - n_b), 0)
         self.kl = int(max(0, -band_off.min(initial=0)))
         self.ku = int(max(0, band_off.max(initial=0)))
-        n_bw = 2 * self.kl + self.ku + 1
         kind = np.full(rows.size, _SKIP, dtype=np.int64)
-        dest = np.zeros(rows.size, dtype=np.int64)
+        dest_r, dest_c = np.zeros(rows.size, dtype=np.int64), np.zeros(rows.size, dtype=np.int64)
         bb, ib, ii = keep & in_b_r & in_b_c, keep & ~in_b_r & in_b_c, keep & ~in_b_r & ~in_b_c
         bi = keep & in_b_r & ~in_b_c
-        kind[bb], dest[bb] = _BB, pr[bb] * n_b + pc[bb]
-        kind[ib], dest[ib] = _IB, (pr[ib] - n_b) * n_b + pc[ib]
-        kind[ii], dest[ii] = _II, (pr[ii] - n_b) * n_bw + (pc[ii] - pr[ii] + self.kl)
+        kind[bb], dest_r[bb], dest_c[bb] = _BB, pr[bb], pc[bb]
+        kind[ib], dest_r[ib], dest_c[ib] = _IB, pr[ib] - n_b, pc[ib]
+        kind[ii], dest_r[ii], dest_c[ii] = _II, pr[ii] - n_b, pc[ii] - pr[ii] + self.kl
         kind[bi] = _BI
-        self.kind, self.dest, self.is_q = kind, dest, is_q
+        self.kind, self.dest_r, self.dest_c, self.is_q = kind, dest_r, dest_c, is_q
         e_bi = np.nonzero(bi)[0]
         self.bi_entry, self.bi_row, self.bi_col = e_bi, pr[e_bi], pc[e_bi] - n_b
         e_q = np.nonzero(keep & is_q)[0]
         self.q_entry, self.q_row, self.q_col = e_q, pr[e_q], cols[e_q] - g
         n_i = self.n_i
         self.Abb = np.zeros((n_b, n_b))
-        self.Aib = np.zeros((n_i, n_b))
-        self.ab = np.zeros((n_i, n_bw))
+        self.ab = np.zeros((n_i, 2 * self.kl + self.ku + 1))
         self.piv = np.zeros(n_i, dtype=np.int64)
         self.Sbb = np.zeros((n_b, 3 * n_b - 2))
         self.spiv = np.zeros(n_b, dtype=np.int64)
-        self.W = np.zeros((n_b, n_i))
+        self.W = np.zeros((n_i, n_b))  # A_ib, then A_ii^-1 A_ib
         self.bi_val = np.zeros(e_bi.size)
         self.q_val = np.zeros(e_q.size)
         self.zb = np.zeros(n_b)
@@ -300,7 +318,7 @@ class NewtonMatrix:
     def factor(self, J: np.ndarray, cj: float) -> int:
         """Factor J (CSC data in the pattern's order) for IDA's ``cj``; 0 on success."""
         self.cj[0] = cj
-        return int(factor(J, cj, self.kind, self.dest, self.is_q, self.n_b, self.kl, self.ku, self.Abb, self.Aib,
+        return int(factor(J, cj, self.kind, self.dest_r, self.dest_c, self.is_q, self.n_b, self.kl, self.ku, self.Abb,
                           self.ab, self.piv, self.Sbb, self.spiv, self.W, self.bi_row, self.bi_col, self.bi_val,
                           self.bi_entry, self.q_val, self.q_entry))
 

@@ -154,7 +154,7 @@ if ENABLED:  # compiled C callbacks; with EDT_NO_JIT=1 the solver uses ctypes ca
         piv = carray(i64_at(table[1]), (n_i,))
         Sbb = carray(f64_at(table[2]), (n_b, 3 * n_b - 2))
         spiv = carray(i64_at(table[3]), (n_b,))
-        W = carray(f64_at(table[4]), (n_b, n_i))
+        W = carray(f64_at(table[4]), (n_i, n_b))
         bi_row = carray(i64_at(table[5]), (n_bi,))
         bi_col = carray(i64_at(table[6]), (n_bi,))
         bi_val = carray(f64_at(table[7]), (n_bi,))
@@ -311,11 +311,11 @@ class IDASolver:
                                                             strict=True)}
 
     def _view(self, v: int) -> np.ndarray:
-        """A numpy array on the data of N_Vector ``v`` (cached: IDA passes the same few vectors)."""
-        arr = self._views.get(v)
+        """A numpy array on the data of N_Vector ``v`` (cached by data address: IDA uses a few vectors)."""
+        ptr = _vector_data_python(v)
+        arr = self._views.get(ptr)
         if arr is None:
-            ptr = _vector_data_python(v)
-            arr = self._views[v] = np.ctypeslib.as_array((C.c_double * self.n).from_address(ptr))
+            arr = self._views[ptr] = np.ctypeslib.as_array((C.c_double * self.n).from_address(ptr))
         return arr
 
     # -------------------------------------------------------------- callbacks (from C)
