@@ -69,7 +69,8 @@ def _greedy_colours(indptr, indices, n_rows, order):
 def _split_by(labels: np.ndarray, n: int) -> list[np.ndarray]:
     """Indices of each label 0..n-1, ascending within a label (``np.nonzero(labels == c)[0]`` for every c at once)."""
     order = np.argsort(labels, kind="stable")
-    return np.split(order, np.cumsum(np.bincount(labels, minlength=n))[:-1])
+    bounds = np.concatenate([[0], np.cumsum(np.bincount(labels, minlength=n))]).tolist()
+    return [order[a:b] for a, b in zip(bounds[:-1], bounds[1:], strict=True)]  # np.split's views, less overhead
 
 
 class ColouredJacobian:
@@ -109,26 +110,40 @@ class ColouredJacobian:
         self.n_evaluations = 0  # finite-difference Jacobian evaluations
         self._res = np.zeros(self.n)
 
-    def _entry_lookup(self, matrix: sp.spmatrix) -> np.ndarray:
-        """CSC data of ``matrix`` scattered onto the pattern's entries (must be a subset)."""
-        coo = sp.coo_matrix(matrix)
+    def _entry_lookup(self, matrix: sp.spmatrix | tuple) -> np.ndarray:
+        """CSC data of ``matrix`` scattered onto the pattern's entries (must be a subset).
+
+        ``matrix`` is a sparse matrix or its COO triple ``(row, col, data)``.
+        """
+        row, col, data = matrix if isinstance(matrix, tuple) else self._coo(matrix)
         n = self.n
         keys = self._col_of_entry.astype(np.int64) * n + self._row_of_entry  # increasing in CSC order
-        pos = np.searchsorted(keys, coo.col.astype(np.int64) * n + coo.row)
-        if np.any(keys[np.minimum(pos, keys.size - 1)] != coo.col.astype(np.int64) * n + coo.row):
+        wanted = col.astype(np.int64) * n + row
+        pos = np.searchsorted(keys, wanted)
+        if np.any(keys[np.minimum(pos, keys.size - 1)] != wanted):
             raise ValueError("matrix has entries outside the sparsity pattern")
         out = np.zeros(self.pattern.nnz)
-        np.add.at(out, pos, coo.data)
+        np.add.at(out, pos, data)
         return out
 
+    @staticmethod
+    def _coo(matrix) -> tuple:
+        coo = sp.coo_matrix(matrix)
+        return coo.row, coo.col, coo.data
+
     def _constant_yp_part(self) -> np.ndarray:
+        """dR/dy' without the differenced columns: identity on the global and q rows, the mass on the q_dot rows."""
         lay = self.model.layout
         n_g, n_q = S.N_GLOBAL, self.model.tether.n_q
-        eye = sp.identity(n_g + n_q, format="csc")
-        blocks = sp.block_diag([eye, self.model.tether.mass], format="csc")
-        assert blocks.shape == (lay.size, lay.size)
-        data = self._entry_lookup(blocks)
-        self._yp_entries = np.nonzero(np.isin(self._col_of_entry, self.YP_COLUMNS))[0]
+        n_eye = n_g + n_q
+        m_row, m_col, m_data = self._coo(self.model.tether.mass)
+        assert n_eye + self.model.tether.mass.shape[0] == lay.size
+        eye = np.arange(n_eye)
+        data = self._entry_lookup((np.concatenate([eye, n_eye + m_row]), np.concatenate([eye, n_eye + m_col]),
+                                   np.concatenate([np.ones(n_eye), m_data])))
+        differenced = np.zeros(self.n, dtype=bool)
+        differenced[self.YP_COLUMNS] = True
+        self._yp_entries = np.nonzero(differenced[self._col_of_entry])[0]
         data[self._yp_entries] = 0.0  # these columns are differenced in full
         return data
 

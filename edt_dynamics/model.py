@@ -176,37 +176,39 @@ class EDTModel:
         and to the coordinates of T(0, t) (through r_A'').
         """
         disc, n_g = self.tether, S.N_GLOBAL
-        N = self.layout.size
+        N, n_q, P = self.layout.size, disc.n_q, disc.n_points
         q0, qd0 = self.layout.q.start, self.layout.q_dot.start
         ends = np.nonzero(np.any(disc.end_slopes != 0, axis=(0, 1)) | (disc.tip != 0))[0]
         start = np.nonzero(np.any(disc.end_slopes[0] != 0, axis=0))[0]
-        P = disc.n_points
-        pts = abs(disc.basis).tocsr()
-        any_field = sum(pts[k * P:(k + 1) * P] for k in range(6))
-        local = (any_field.T @ any_field + abs(disc.mass)).tocoo()
+        # pairs of coordinates whose basis functions (any field) are both non-zero at a quadrature
+        # point: ``A^T A`` for the (P, n_q) pattern A of the six fields; plus the mass matrix
+        basis = sp.csr_matrix(disc.basis)
+        point = np.repeat(np.arange(6 * P) % P, np.diff(basis.indptr))
+        nz = basis.data != 0
+        A = sp.csr_matrix((np.ones(int(nz.sum())), (point[nz], basis.indices[nz])), shape=(P, n_q))
+        local = (A.T @ A).tocoo()
+        mass = sp.coo_matrix(disc.mass)
+        in_mass = mass.data != 0
+        local_rows = np.concatenate([local.row, mass.row[in_mass]])
+        local_cols = np.concatenate([local.col, mass.col[in_mass]])
         g = np.arange(n_g)
-        tether_rows = qd0 + np.arange(disc.n_q)
+        idx = np.arange(n_q)
+        tether_rows = qd0 + idx
         global_rows = np.append(g, qd0 + disc.tip_row)
         global_cols = np.concatenate([g, q0 + ends, qd0 + ends])
-        rows, cols = [], []
-
-        def block(r, c):
-            rr, cc = np.meshgrid(r, c, indexing="ij")
-            rows.append(rr.ravel())
-            cols.append(cc.ravel())
-
-        block(global_rows, global_cols)
-        block(tether_rows, np.concatenate([g, q0 + start, qd0 + start]))
         at_end = np.nonzero(np.any(disc.end_test != 0, axis=1))[0]  # boundary term T(L) (AMM)
         tip_cols = np.nonzero(np.any(disc.end_slopes[1] != 0, axis=0))[0]
-        block(qd0 + at_end, np.concatenate([q0 + tip_cols, qd0 + tip_cols]))
+        blocks = [  # (rows, cols) of dense blocks
+            (global_rows, global_cols),
+            (tether_rows, np.concatenate([g, q0 + start, qd0 + start])),
+            (qd0 + at_end, np.concatenate([q0 + tip_cols, qd0 + tip_cols])),
+        ]
+        rows = [np.repeat(r, c.size) for r, c in blocks]
+        cols = [np.tile(c, r.size) for r, c in blocks]
         for off in (q0, qd0):
-            rows.append(qd0 + local.row)
-            cols.append(off + local.col)
-            idx = np.arange(disc.n_q)
-            rows.append(q0 + idx)  # q' - q_dot rows
-            cols.append(off + idx)
+            rows += [qd0 + local_rows, q0 + idx]  # tether rows; q' - q_dot rows
+            cols += [off + local_cols, off + idx]
         rows, cols = np.concatenate(rows), np.concatenate(cols)
-        J = sp.coo_matrix((np.ones(rows.size), (rows, cols)), shape=(N, N)).tocsc()
+        J = sp.csc_matrix((np.ones(rows.size), (rows, cols)), shape=(N, N))  # duplicates summed
         J.data[:] = 1.0
         return J

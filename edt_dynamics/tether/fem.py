@@ -70,27 +70,30 @@ class HermiteMesh:
         return np.linspace(0.0, self.length, self.num_elements + 1)
 
     def basis_at(self, s: np.ndarray) -> sp.csr_matrix:
-        """Sparse ``(6 len(s), n_q)`` map to u, v, w, u', v', w' at points ``s``."""
+        """Sparse ``(6 len(s), n_q)`` map to u, v, w, u', v', w' at points ``s``.
+
+        Row ``k P + p`` holds field k (u, v, w, u', v', w') at point p: the
+        four shape functions (62)-(65) of the element containing ``s[p]`` on the
+        free coordinates of its two nodes, in increasing column order. Built in
+        one vectorised pass straight into CSR arrays; entries whose shape
+        function vanishes at the point (element ends) are kept as explicit zeros.
+        """
         s = np.asarray(s, dtype=float)
         elem = np.clip((s / self.ell).astype(int), 0, self.num_elements - 1)
         xi = s / self.ell - elem
         P = s.size
-        rows, cols, vals = [], [], []
-        for a in range(4):
-            N, dN = hermite(xi, self.ell)
-            node = elem + a // 2
-            for c in range(3):
-                col = self.index[node, c, a % 2]
-                ok = col >= 0
-                pts = np.nonzero(ok)[0]
-                for deriv, table in ((0, N), (1, dN)):
-                    rows.append((3 * deriv + c) * P + pts)
-                    cols.append(col[ok])
-                    vals.append(table[a][ok])
-        return sp.csr_matrix(
-            (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-            shape=(6 * P, self.n_q),
-        )
+        N, dN = hermite(xi, self.ell)  # (4, P): shape function a at point p
+        # columns (component, point, shape function a): node elem + a // 2, DOF kind a % 2
+        node = elem[None, :] + np.array([0, 0, 1, 1])[:, None]  # (4, P)
+        cols = self.index[node.T[None, :, :], np.arange(3)[:, None, None], np.array([0, 1, 0, 1])]  # (3, P, 4)
+        vals = np.stack([N.T, dN.T])  # (deriv, P, 4)
+        ok = np.broadcast_to(cols >= 0, (2, 3, P, 4))
+        counts = ok.sum(axis=3).ravel()  # entries per row, rows (deriv, component, point) = 6P rows
+        indptr = np.zeros(6 * P + 1, dtype=np.int32)
+        np.cumsum(counts, out=indptr[1:])
+        indices = np.broadcast_to(cols, (2, 3, P, 4))[ok].astype(np.int32)
+        data = np.broadcast_to(vals[:, None], (2, 3, P, 4))[ok]
+        return sp.csr_matrix((data, indices, indptr), shape=(6 * P, self.n_q))
 
     def element_points(self, xi: np.ndarray) -> np.ndarray:
         """s_bar of the points ``xi`` in every element, element-major, (N_e * G,)."""
@@ -99,20 +102,49 @@ class HermiteMesh:
 
 
 def _mass_matrix(mesh: HermiteMesh) -> sp.csc_matrix:
-    """Consistent mass ``int N_i N_j ds`` per component (exact: Gauss-5 on cubics)."""
+    """Consistent mass ``int N_i N_j ds`` per component (exact: Gauss-5 on cubics), eq. (59).
+
+    The tip row is replaced by the dynamic boundary condition ``w''(L) = B_L3``, eq. (38).
+    Assembled straight into CSC arrays: every product ``(W_p N_i(s_p)) N_j(s_p)``
+    is summed in increasing p, the order (and so the rounding) of the sparse
+    product ``B^T diag(W) B`` per component.
+    """
     xi, w = quadrature.gauss_legendre(5)
     s = mesh.element_points(xi)
     W = np.tile(w * mesh.ell, mesh.num_elements)
     B = mesh.basis_at(s)
-    P = s.size
-    M = sp.csr_matrix((mesh.n_q, mesh.n_q))
-    for c in range(3):
-        Bc = B[c * P:(c + 1) * P]
-        M = M + Bc.T @ sp.diags(W) @ Bc
-    M = sp.lil_matrix(M)
-    M[mesh.tip_row, :] = 0.0
-    M[mesh.tip_row, mesh.tip_row] = 1.0  # w''(L) = B_L3, eq. (38)
-    return sp.csc_matrix(M)
+    P, n = s.size, mesh.n_q
+    # the u, v, w rows of the basis: at most four entries (one element's shape functions) per row
+    counts = np.diff(B.indptr[: 3 * P + 1])
+    row = np.repeat(np.arange(3 * P), counts)
+    col, val = B.indices[: row.size].astype(np.int64), B.data[: row.size]
+    # all pairs (k1, k2) of entries of one basis row, in (row, k1, k2) order: p increasing per matrix entry
+    per_row = counts[row]
+    k1 = np.repeat(np.arange(row.size), per_row)
+    k2 = B.indptr[row[k1]] + (np.arange(k1.size) - np.repeat(np.cumsum(per_row) - per_row, per_row))
+    i, j = col[k1], col[k2]
+    terms = (W[row[k1] % P] * val[k1]) * val[k2]
+    keep = i != mesh.tip_row  # M[tip_row, :] = 0 ...
+    i, j, terms = i[keep], j[keep], terms[keep]
+    # entries of the band |i - j| <= bw, numbered in CSC order (column-major, rows increasing)
+    bw = int(np.abs(i - j).max(initial=0))
+    cell = j * (2 * bw + 1) + (i - j + bw)
+    tip = mesh.tip_row * (2 * bw + 1) + bw
+    present = np.zeros(n * (2 * bw + 1), dtype=bool)
+    present[cell] = True
+    present[tip] = True  # ... and M[tip_row, tip_row] = 1
+    slot = np.cumsum(present) - 1
+    data = np.zeros(int(slot[-1]) + 1)
+    np.add.at(data, slot[cell], terms)  # sequential, in the order of ``terms``: the sparse product's rounding
+    data[slot[tip]] = 1.0
+    cells = np.flatnonzero(present)
+    nonzero = data != 0.0  # the sparse product drops exact zeros
+    cells, data = cells[nonzero], data[nonzero]
+    cols = cells // (2 * bw + 1)
+    rows = cols + cells % (2 * bw + 1) - bw
+    indptr = np.zeros(n + 1, dtype=np.int32)
+    np.cumsum(np.bincount(cols, minlength=n), out=indptr[1:])
+    return sp.csc_matrix((data, rows.astype(np.int32), indptr), shape=(n, n))
 
 
 def build_fem(length: float, num_elements: int, rule: str, points: int) -> TetherDiscretisation:

@@ -7,12 +7,22 @@ with the weights summing to 1 (multiply by the element length ell_e).
 from __future__ import annotations
 
 from collections.abc import Callable
+from functools import lru_cache
 
 import numpy as np
 
 
 def gauss_legendre(n: int) -> tuple[np.ndarray, np.ndarray]:
-    """n-point Gauss-Legendre rule on [0, 1]: exact for polynomials of degree 2n - 1."""
+    """n-point Gauss-Legendre rule on [0, 1]: exact for polynomials of degree 2n - 1.
+
+    Returns fresh copies of a cached rule (numpy's eigenvalue solve costs ~0.1 ms a call).
+    """
+    x, w = _gauss_legendre(n)
+    return x.copy(), w.copy()
+
+
+@lru_cache(maxsize=64)
+def _gauss_legendre(n: int) -> tuple[np.ndarray, np.ndarray]:
     x, w = np.polynomial.legendre.leggauss(n)
     return 0.5 * (x + 1.0), 0.5 * w
 
