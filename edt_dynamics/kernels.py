@@ -560,3 +560,141 @@ def residual(t, y, yp, res, disc, mass, prm, dip, f_T_O, f_L_O, has_forcing):
     for i in range(n_q):
         res[24 + i] = yp[24 + i] - y[24 + n_q + i]
         res[24 + n_q + i] = csr_row_dot(m_ptr, m_idx, m_val, i, yp, 24 + n_q) - load[i]
+
+
+# ------------------------------------------------------------------ packed model
+# One call of a compiled function costs numba ~70 ns per array argument and ~1 us per tuple of
+# arrays to type its arguments: more than the whole residual of a small model. The packed form
+# holds every constant of a model (discretisation, parameters, dipole, manufactured forcing tables)
+# in one float64 and one int32 array, which the kernels below unpack into the tuples of
+# :func:`residual` and :func:`equations` (free at run time) and hand to the same compiled code.
+
+# int32 header: scalars and flags
+_N_Q, _TIP_ROW, _SLACK, _ON_ORBIT, _TORQUES, _GG, _OSC, _HARMONICS = range(8)
+#: int segments ``(start, length)`` in the header from here: b_ptr, b_idx, bt_ptr, bt_idx, m_ptr, m_idx
+_ISEG = 8
+_INT_SEGMENTS = 6
+#: float segments from here: b_val, bt_val, m_val, s, weights, ends, tip, end_test, IA, IB, pA, pB,
+#: u_ECEF, harmonics, Sv, Ss, Sss, Sv_end, Ss_end
+_FSEG = _ISEG + 2 * _INT_SEGMENTS
+_FLOAT_SEGMENTS = 19
+_HEADER = _FSEG + 2 * _FLOAT_SEGMENTS
+# float64 scalars
+_L, _EA, _C, _RHO, _MU, _MA, _MB, _TIP_SCALE, _MU_M, _ROT_RATE, _GREENWICH, _CURRENT = range(12)
+_SCALARS = 12
+#: position of the current in the float array (:meth:`edt_dynamics.model.EDTModel.current` updates it)
+CURRENT_SLOT = _CURRENT
+
+
+def pack_model(disc: tuple, mass: tuple, prm: tuple, dip: tuple, forcing: tuple | None = None):
+    """The packed form ``(fb, ib)`` of a model's kernel arguments (see :func:`residual_packed`).
+
+    Parameters
+    ----------
+    disc, mass, prm, dip : tuples
+        As for :func:`residual` (:meth:`TetherDiscretisation.kernel_arrays` and the model's parameters).
+    forcing : tuple, optional
+        ``(harmonics (5, 3), Sv, Ss, Sss (3, P), Sv_end, Ss_end (3, 2))`` of a manufactured
+        solution with harmonic time functions (see :func:`harmonic_forcing`): the packed kernels
+        then add its forcing themselves.
+
+    Returns
+    -------
+    fb : float64 array
+    ib : int32 array
+    """
+    n_q, ends, tip, tip_row, b_ptr, b_idx, b_val, bt_ptr, bt_idx, bt_val, s, weights, end_test, tip_scale = disc
+    m_ptr, m_idx, m_val = mass
+    L, EA, c, rho, slack, mu, mA, mB, IA, IB, pA, pB, on_orbit, torques, gg, osc = prm
+    mu_M, u_ECEF, rot_rate, greenwich, current = dip
+    ints = [b_ptr, b_idx, bt_ptr, bt_idx, m_ptr, m_idx]
+    has_harmonics = forcing is not None
+    if forcing is None:
+        P = s.size
+        forcing = (np.zeros((5, 3)), np.zeros((3, P)), np.zeros((3, P)), np.zeros((3, P)), np.zeros((3, 2)),
+                   np.zeros((3, 2)))
+    floats = [b_val, bt_val, m_val, s, weights, ends, tip, end_test, IA, IB, pA, pB, u_ECEF, *forcing]
+    assert len(ints) == _INT_SEGMENTS and len(floats) == _FLOAT_SEGMENTS
+    header = np.zeros(_HEADER, dtype=np.int64)
+    header[[_N_Q, _TIP_ROW, _SLACK, _ON_ORBIT, _TORQUES, _GG, _OSC, _HARMONICS]] = (
+        n_q, tip_row, slack, on_orbit, torques, gg, osc, has_harmonics)
+    start = _HEADER
+    for k, a in enumerate(ints):
+        header[_ISEG + 2 * k], header[_ISEG + 2 * k + 1] = start, a.size
+        start += a.size
+    start = _SCALARS
+    for k, a in enumerate(floats):
+        header[_FSEG + 2 * k], header[_FSEG + 2 * k + 1] = start, np.size(a)
+        start += np.size(a)
+    ib = np.concatenate([header] + [np.asarray(a, dtype=np.int64).ravel() for a in ints]).astype(np.int32)
+    scalars = np.array([L, EA, c, rho, mu, mA, mB, tip_scale, mu_M, rot_rate, greenwich, current], dtype=float)
+    fb = np.concatenate([scalars] + [np.asarray(a, dtype=float).ravel() for a in floats])
+    return fb, ib
+
+
+@jit
+def _iseg(ib, k):
+    """Int segment k of a packed model."""
+    o = ib[_ISEG + 2 * k]
+    return ib[o:o + ib[_ISEG + 2 * k + 1]]
+
+
+@jit
+def _fseg(fb, ib, k):
+    """Float segment k of a packed model."""
+    o = ib[_FSEG + 2 * k]
+    return fb[o:o + ib[_FSEG + 2 * k + 1]]
+
+
+@jit
+def unpack_model(fb, ib):
+    """The tuples ``(disc, mass, prm, dip)`` of :func:`residual` from a packed model (views, no copies)."""
+    n_q = np.int64(ib[_N_Q])
+    P = _fseg(fb, ib, 3).size
+    disc = (n_q, _fseg(fb, ib, 5).reshape((6, n_q)), _fseg(fb, ib, 6), np.int64(ib[_TIP_ROW]),
+            _iseg(ib, 0), _iseg(ib, 1), _fseg(fb, ib, 0), _iseg(ib, 2), _iseg(ib, 3), _fseg(fb, ib, 1),
+            _fseg(fb, ib, 3), _fseg(fb, ib, 4), _fseg(fb, ib, 7).reshape((n_q, 3)), fb[_TIP_SCALE])
+    mass = (_iseg(ib, 4), _iseg(ib, 5), _fseg(fb, ib, 2))
+    prm = (fb[_L], fb[_EA], fb[_C], fb[_RHO], ib[_SLACK] != 0, fb[_MU], fb[_MA], fb[_MB], _fseg(fb, ib, 8),
+           _fseg(fb, ib, 9), _fseg(fb, ib, 10), _fseg(fb, ib, 11), ib[_ON_ORBIT] != 0, ib[_TORQUES] != 0,
+           ib[_GG] != 0, ib[_OSC] != 0)
+    dip = (fb[_MU_M], _fseg(fb, ib, 12), fb[_ROT_RATE], fb[_GREENWICH], fb[_CURRENT])
+    forcing = (_fseg(fb, ib, 13).reshape((5, 3)), _fseg(fb, ib, 14).reshape((3, P)),
+               _fseg(fb, ib, 15).reshape((3, P)), _fseg(fb, ib, 16).reshape((3, P)),
+               _fseg(fb, ib, 17).reshape((3, 2)), _fseg(fb, ib, 18).reshape((3, 2)))
+    return disc, mass, prm, dip, forcing
+
+
+@jit
+def packed_forcing(t, y, fb, ib):
+    """The manufactured forcing ``(f_T_O (3, P), f_L_O (3,))`` of a packed model, as :func:`harmonic_forcing`."""
+    disc, _, prm, dip, (harmonics, Sv, Ss, Sss, Sv_end, Ss_end) = unpack_model(fb, ib)
+    return harmonic_forcing(t, harmonics, Sv, Ss, Sss, Sv_end, Ss_end, disc[10], y, prm, dip)
+
+
+@jit
+def residual_packed(t, y, yp, res, fb, ib, f_T_O, f_L_O, has_forcing):
+    """:func:`residual` of a packed model (:func:`pack_model`), in one call with two arrays of constants.
+
+    If the model was packed with harmonic forcing tables the forcing is computed here
+    (:func:`harmonic_forcing`) and ``f_T_O``, ``f_L_O``, ``has_forcing`` are ignored;
+    otherwise they are used as in :func:`residual`.
+    """
+    disc, mass, prm, dip, forcing = unpack_model(fb, ib)
+    if ib[_HARMONICS] != 0:
+        harmonics, Sv, Ss, Sss, Sv_end, Ss_end = forcing
+        f_T, f_L = harmonic_forcing(t, harmonics, Sv, Ss, Sss, Sv_end, Ss_end, disc[10], y, prm, dip)
+        residual(t, y, yp, res, disc, mass, prm, dip, f_T, f_L, True)
+    else:
+        residual(t, y, yp, res, disc, mass, prm, dip, f_T_O, f_L_O, has_forcing)
+
+
+@jit
+def equations_packed(t, y, fb, ib, f_T_O, f_L_O, has_forcing):
+    """:func:`equations` of a packed model in the explicit form (``use_yp`` False); forcing as :func:`residual_packed`."""
+    disc, _, prm, dip, forcing = unpack_model(fb, ib)
+    if ib[_HARMONICS] != 0:
+        harmonics, Sv, Ss, Sss, Sv_end, Ss_end = forcing
+        f_T, f_L = harmonic_forcing(t, harmonics, Sv, Ss, Sss, Sv_end, Ss_end, disc[10], y, prm, dip)
+        return equations(t, y, y, False, disc, prm, dip, f_T, f_L, True)
+    return equations(t, y, y, False, disc, prm, dip, f_T_O, f_L_O, has_forcing)

@@ -105,7 +105,7 @@ class EDTModel:
         self.tether: TetherDiscretisation = DISCRETISATIONS[config.discretization.method](config)
         self.layout = S.StateLayout(self.tether.n_q)
         self.dipole = Dipole.from_environment(config.environment)
-        self.forcing = forcing
+        self._forcing_object = forcing
         self._current = config.scenario.current
         tp = config.tether
         self.L = tp.length
@@ -129,6 +129,17 @@ class EDTModel:
         self._dip = (self.dipole.mu_M, self.dipole.u_ECEF, self.dipole.rotation_rate,
                      self.dipole.greenwich_angle, self._current)
         self.n_rhs = 0  # work counter: right-hand-side / residual evaluations
+        self._packed = None  # (fb, ib, forcing in Python): see _pack
+
+    @property
+    def forcing(self):
+        """Manufactured-solution forcing, or None for the physical model."""
+        return self._forcing_object
+
+    @forcing.setter
+    def forcing(self, forcing) -> None:
+        self._forcing_object = forcing
+        self._packed = None
 
     @property
     def current(self) -> float:
@@ -139,6 +150,22 @@ class EDTModel:
     def current(self, amperes: float) -> None:
         self._current = float(amperes)
         self._dip = self._dip[:4] + (self._current,)
+        if self._packed is not None:
+            self._packed[0][K.CURRENT_SLOT] = self._current
+
+    def _pack(self) -> tuple:
+        """The model's constants in the two arrays of :func:`edt_dynamics.kernels.pack_model` (built once).
+
+        A manufactured forcing that offers ``kernel_tables`` is packed too and
+        evaluated inside the compiled call; any other forcing is called from
+        Python (third entry True).
+        """
+        tables = None
+        if self.forcing is not None and hasattr(self.forcing, "kernel_tables"):
+            tables = self.forcing.kernel_tables(self)
+        fb, ib = K.pack_model(self._disc, self._mass, self._prm, self._dip, tables)
+        self._packed = (fb, ib, self.forcing is not None and tables is None)
+        return self._packed
 
     # ------------------------------------------------------------------ forms
     def _forcing(self, t: float, y: np.ndarray):
@@ -151,7 +178,12 @@ class EDTModel:
 
     def rhs(self, t: float, y: np.ndarray) -> np.ndarray:
         """Explicit form ``y' = F(t, y)``."""
-        g_dot, load = K.equations(t, y, y, False, self._disc, self._prm, self._dip, *self._forcing(t, y))
+        fb, ib, python_forcing = self._packed or self._pack()
+        if python_forcing:
+            g_dot, load = K.equations_packed(t, y, fb, ib, *self._forcing(t, y))
+        else:
+            self.n_rhs += 1
+            g_dot, load = K.equations_packed(t, y, fb, ib, self._no_forcing, self._zero3, False)
         out = np.empty_like(y)
         out[: S.N_GLOBAL] = g_dot
         out[self.layout.q] = y[self.layout.q_dot]
@@ -164,7 +196,12 @@ class EDTModel:
         The tether rows take alpha'', beta'' and omega_A' from ``y'`` rather
         than from the chain, so that they do not depend on the end coordinates.
         """
-        K.residual(t, y, yp, res, self._disc, self._mass, self._prm, self._dip, *self._forcing(t, y))
+        fb, ib, python_forcing = self._packed or self._pack()
+        if python_forcing:
+            K.residual_packed(t, y, yp, res, fb, ib, *self._forcing(t, y))
+        else:  # no forcing, or the manufactured forcing evaluated inside the compiled call
+            self.n_rhs += 1
+            K.residual_packed(t, y, yp, res, fb, ib, self._no_forcing, self._zero3, False)
 
     # ------------------------------------------------------------- structure
     def jacobian_sparsity(self) -> sp.csc_matrix:

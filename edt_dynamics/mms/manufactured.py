@@ -178,6 +178,19 @@ class ManufacturedForcing:
             self._tables[key] = quad + end
         return self._tables[key]
 
+    def kernel_tables(self, model) -> tuple | None:
+        """``(harmonics (5, 3), Sv, Ss, Sss, Sv_end, Ss_end)`` for the packed kernels, or None.
+
+        With these :func:`edt_dynamics.kernels.residual_packed` evaluates this forcing
+        (:func:`edt_dynamics.kernels.harmonic_forcing`, exactly what :meth:`__call__`
+        does) inside the residual call. None if the time functions are not all
+        :class:`Harmonic` or if a subclass changes :meth:`__call__`: the model then
+        calls the forcing from Python.
+        """
+        if self._harmonics is None or type(self).__call__ is not ManufacturedForcing.__call__:
+            return None
+        return (self._harmonics, *self._spatial_tables(model))
+
     def __call__(self, t: float, model, y: np.ndarray):
         if self._harmonics is not None:
             return harmonic_forcing(t, self._harmonics, *self._spatial_tables(model), model.s_quad, y, model._prm,
