@@ -128,6 +128,9 @@ class ColouredJacobian:
 
     @staticmethod
     def _coo(matrix) -> tuple:
+        """``(row, col, data)`` of a sparse matrix (read straight off a CSC matrix's arrays)."""
+        if sp.issparse(matrix) and matrix.format == "csc":
+            return matrix.indices, np.repeat(np.arange(matrix.shape[1]), np.diff(matrix.indptr)), matrix.data
         coo = sp.coo_matrix(matrix)
         return coo.row, coo.col, coo.data
 

@@ -32,7 +32,7 @@ from . import state as S
 from .magnetic import Dipole
 from .parameters import SimulationConfig
 from .tether import amm, fem
-from .tether.discretisation import TetherDiscretisation
+from .tether.discretisation import TetherDiscretisation, basis_coupling
 
 #: Tether discretisations by name (``discretization.method``).
 DISCRETISATIONS = {
@@ -220,14 +220,12 @@ class EDTModel:
         # pairs of coordinates whose basis functions (any field) are both non-zero at a quadrature
         # point: ``A^T A`` for the (P, n_q) pattern A of the six fields; plus the mass matrix
         basis = sp.csr_matrix(disc.basis)
-        point = np.repeat(np.arange(6 * P) % P, np.diff(basis.indptr))
-        nz = basis.data != 0
-        A = sp.csr_matrix((np.ones(int(nz.sum())), (point[nz], basis.indices[nz])), shape=(P, n_q))
-        local = (A.T @ A).tocoo()
-        mass = sp.coo_matrix(disc.mass)
+        coupled_rows, coupled_cols = basis_coupling(basis.indptr, basis.indices, basis.data, P)
+        mass = sp.csc_matrix(disc.mass)
+        mass_cols = np.repeat(np.arange(n_q), np.diff(mass.indptr))
         in_mass = mass.data != 0
-        local_rows = np.concatenate([local.row, mass.row[in_mass]])
-        local_cols = np.concatenate([local.col, mass.col[in_mass]])
+        local_rows = np.concatenate([coupled_rows, mass.indices[in_mass]])
+        local_cols = np.concatenate([coupled_cols, mass_cols[in_mass]])
         g = np.arange(n_g)
         idx = np.arange(n_q)
         tether_rows = qd0 + idx

@@ -71,6 +71,72 @@ def csr_matvec2(indptr, indices, data, x, z):
     return out_x, out_z
 
 
+@jit
+def basis_coupling(indptr, indices, data, n_points):
+    """Pairs of coordinates whose basis functions are both non-zero, in any fields, at one point.
+
+    The structure of ``A^T A`` where ``A[p, j] != 0`` if coordinate j enters any
+    field at quadrature point p: the couplings of the tether rows through the
+    pointwise integrand. ``(indptr, indices, data)`` is the CSR basis, field k
+    of point p in row ``k n_points + p``; explicit zeros do not couple.
+
+    Returns
+    -------
+    rows, cols : int64 arrays
+        Each coupled pair ``(i, j)`` once (both orders), grouped by row.
+    """
+    n_q = 0
+    for k in range(indices.size):
+        n_q = max(n_q, indices[k] + 1)
+    n_fields = (indptr.size - 1) // n_points
+    # A by points, duplicates across fields removed
+    mark = -np.ones(n_q, dtype=np.int64)
+    a_ptr = np.zeros(n_points + 1, dtype=np.int64)
+    a_idx = np.empty(indices.size, dtype=np.int64)
+    nnz = 0
+    for p in range(n_points):
+        for f in range(n_fields):
+            r = f * n_points + p
+            for k in range(indptr[r], indptr[r + 1]):
+                j = indices[k]
+                if data[k] != 0.0 and mark[j] != p:
+                    mark[j] = p
+                    a_idx[nnz] = j
+                    nnz += 1
+        a_ptr[p + 1] = nnz
+    # A^T: the points of every coordinate
+    t_ptr = np.zeros(n_q + 1, dtype=np.int64)
+    for k in range(nnz):
+        t_ptr[a_idx[k] + 1] += 1
+    for j in range(n_q):
+        t_ptr[j + 1] += t_ptr[j]
+    t_idx = np.empty(nnz, dtype=np.int64)
+    fill = t_ptr[:-1].copy()
+    for p in range(n_points):
+        for k in range(a_ptr[p], a_ptr[p + 1]):
+            t_idx[fill[a_idx[k]]] = p
+            fill[a_idx[k]] += 1
+    # symbolic product A^T A, row by row
+    bound = 0
+    for p in range(n_points):
+        bound += (a_ptr[p + 1] - a_ptr[p]) ** 2
+    rows = np.empty(bound, dtype=np.int64)
+    cols = np.empty(bound, dtype=np.int64)
+    mark[:] = -1
+    n = 0
+    for i in range(n_q):
+        for k in range(t_ptr[i], t_ptr[i + 1]):
+            p = t_idx[k]
+            for kk in range(a_ptr[p], a_ptr[p + 1]):
+                j = a_idx[kk]
+                if mark[j] != i:
+                    mark[j] = i
+                    rows[n] = i
+                    cols[n] = j
+                    n += 1
+    return rows[:n], cols[:n]
+
+
 class _CSR:
     """A CSR matrix's arrays, for the compiled products."""
 

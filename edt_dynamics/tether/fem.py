@@ -134,8 +134,8 @@ def _mass_matrix(mesh: HermiteMesh) -> sp.csc_matrix:
     present[cell] = True
     present[tip] = True  # ... and M[tip_row, tip_row] = 1
     slot = np.cumsum(present) - 1
-    data = np.zeros(int(slot[-1]) + 1)
-    np.add.at(data, slot[cell], terms)  # sequential, in the order of ``terms``: the sparse product's rounding
+    # bincount sums sequentially in the order of ``terms``: the sparse product's rounding
+    data = np.bincount(slot[cell], weights=terms, minlength=int(slot[-1]) + 1)
     data[slot[tip]] = 1.0
     cells = np.flatnonzero(present)
     nonzero = data != 0.0  # the sparse product drops exact zeros
