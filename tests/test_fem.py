@@ -75,3 +75,45 @@ def test_simpson_and_gauss_rules_integrate_polynomials():
         quadrature.simpson(100)
     with pytest.raises(ValueError, match="unknown quadrature rule 'trapz'"):
         quadrature.rule("trapz", 3)
+
+
+def _reference_basis(mesh, s):
+    """The basis point by point: element, natural coordinate, the four shape functions (62)-(65)."""
+    P = s.size
+    B = np.zeros((6 * P, mesh.n_q))
+    for p, sp_ in enumerate(s):
+        e = min(int(sp_ / mesh.ell), mesh.num_elements - 1)
+        N, dN = fem.hermite(np.array([sp_ / mesh.ell - e]), mesh.ell)
+        for a in range(4):
+            for c in range(3):
+                col = mesh.index[e + a // 2, c, a % 2]
+                if col >= 0:
+                    B[c * P + p, col] = N[a, 0]
+                    B[(3 + c) * P + p, col] = dN[a, 0]
+    return B
+
+
+@pytest.mark.parametrize("ne", [1, 3, 7])
+def test_vectorised_basis_matches_the_pointwise_construction(ne):
+    mesh = fem.HermiteMesh(1000.0, ne)
+    xi, _ = quadrature.simpson(5)  # element ends included: points on the element boundaries
+    s = np.concatenate([mesh.element_points(xi), [0.0, 1000.0, 433.3]])
+    B = mesh.basis_at(s)
+    np.testing.assert_array_equal(B.toarray(), _reference_basis(mesh, s))
+    assert B.has_sorted_indices
+
+
+@pytest.mark.parametrize("ne", [1, 2, 5, 16])
+def test_assembled_mass_matrix_matches_dense_quadrature(ne):
+    """Straight CSC assembly = B^T diag(W) B per component with the tip row replaced by eq. (38)."""
+    mesh = fem.HermiteMesh(20_000.0, ne)
+    xi, w = quadrature.gauss_legendre(5)
+    s = mesh.element_points(xi)
+    B, W, P = _reference_basis(mesh, s), np.tile(w * mesh.ell, ne), s.size
+    ref = sum(B[c * P:(c + 1) * P].T @ np.diag(W) @ B[c * P:(c + 1) * P] for c in range(3))
+    ref[mesh.tip_row] = 0.0
+    ref[mesh.tip_row, mesh.tip_row] = 1.0
+    M = fem._mass_matrix(mesh)
+    assert M.format == "csc" and M.has_sorted_indices
+    np.testing.assert_allclose(M.toarray(), ref, rtol=1e-13, atol=1e-13 * np.abs(ref).max())
+    np.testing.assert_array_equal(M.toarray() != 0, ref != 0)  # no missing and no spurious entries

@@ -158,3 +158,102 @@ def test_ida_step_count_is_exact_across_output_times():
         t = solver.step(60.0, method="onestep").t
         steps += 1
     assert sim.integrator.work.nsteps == steps > 50
+
+
+def _dense_pattern(model):
+    """The residual Jacobian's structure by the rules of EDTModel.jacobian_sparsity, on dense arrays."""
+    disc, lay, n_g = model.tether, model.layout, S.N_GLOBAL
+    P, q, qd = disc.n_points, lay.q, lay.q_dot
+    basis = np.abs(disc.basis.toarray())
+    A = sum(basis[k * P:(k + 1) * P] for k in range(6)) != 0
+    local = ((A.T.astype(float) @ A.astype(float)) != 0) | (disc.mass.toarray() != 0)
+    ends = np.any(disc.end_slopes != 0, axis=(0, 1)) | (disc.tip != 0)
+    start = np.any(disc.end_slopes[0] != 0, axis=0)
+    tip = np.any(disc.end_slopes[1] != 0, axis=0)
+    J = np.zeros((lay.size, lay.size), dtype=bool)
+    glob_cols = np.zeros(lay.size, dtype=bool)
+    glob_cols[:n_g] = True
+    glob_cols[q][ends] = True
+    glob_cols[qd][ends] = True
+    J[:n_g, glob_cols] = True
+    J[qd.start + disc.tip_row, glob_cols] = True
+    J[qd, :n_g] = True
+    J[qd, q.start + np.nonzero(start)[0]] = True
+    J[qd, qd.start + np.nonzero(start)[0]] = True
+    at_end = qd.start + np.nonzero(np.any(disc.end_test != 0, axis=1))[0]
+    J[np.ix_(at_end, q.start + np.nonzero(tip)[0])] = True
+    J[np.ix_(at_end, qd.start + np.nonzero(tip)[0])] = True
+    J[qd, q] |= local
+    J[qd, qd] |= local
+    J[q, q] |= np.eye(disc.n_q, dtype=bool)
+    J[q, qd] |= np.eye(disc.n_q, dtype=bool)
+    return J
+
+
+@pytest.mark.parametrize("disc", [
+    {"num_elements": 1}, {"num_elements": 5}, {"num_elements": 3, "quadrature": "simpson"},
+    {"method": "amm", "transverse_modes": 3, "longitudinal_modes": 2},
+])
+def test_jacobian_sparsity_matches_a_dense_construction(disc):
+    model = EDTModel(SimulationConfig().replace(discretization=disc))
+    J = model.jacobian_sparsity()
+    assert J.format == "csc" and J.has_sorted_indices and np.all(J.data == 1.0)
+    np.testing.assert_array_equal(J.toarray() != 0, _dense_pattern(model))
+
+
+def _mms_model(num_elements):
+    from edt_dynamics.mms.manufactured import ManufacturedForcing, fem_solution
+    from edt_dynamics.mms.study import mms_config
+
+    config = mms_config(num_elements=num_elements)
+    solution = fem_solution(config)
+    return EDTModel(config, ManufacturedForcing(solution)), solution
+
+
+@pytest.mark.parametrize("num_elements", [2, 9])
+def test_packed_residual_is_the_tuple_kernels_bit_for_bit(num_elements):
+    """EDTModel.residual/rhs (packed model, forcing inside the compiled call) = kernels.residual/equations
+    with the forcing of ManufacturedForcing.__call__, at states off the solution and after a current change."""
+    from edt_dynamics import kernels as K
+
+    model, solution = _mms_model(num_elements)
+    y0 = solution.initial_state(model)
+    rng = np.random.default_rng(3)
+    for k in range(4):
+        if k == 2:
+            model.current = -0.7
+        y = y0 * (1 + 1e-3 * rng.standard_normal(y0.size))
+        yp = model.rhs(0.4 * k, y) * (1 + 1e-2 * rng.standard_normal(y0.size))
+        res, ref = np.zeros_like(y), np.zeros_like(y)
+        n0 = model.n_rhs
+        model.residual(0.4 * k, y, yp, res)
+        assert model.n_rhs == n0 + 1
+        f_T, f_L = model.forcing(0.4 * k, model, y)
+        K.residual(0.4 * k, y, yp, ref, model._disc, model._mass, model._prm, model._dip, f_T, f_L, True)
+        np.testing.assert_array_equal(res, ref)
+        g_dot, load = K.equations(0.4 * k, y, y, False, model._disc, model._prm, model._dip, f_T, f_L, True)
+        out = model.rhs(0.4 * k, y)
+        np.testing.assert_array_equal(out[: S.N_GLOBAL], g_dot)
+        np.testing.assert_array_equal(out[model.layout.q_dot], model.tether.solve_mass(load))
+
+
+def test_a_forcing_that_changes_call_is_called_from_python():
+    from edt_dynamics.mms.manufactured import ManufacturedForcing
+
+    class Doubled(ManufacturedForcing):
+        def __call__(self, t, model, y):
+            f_T, f_L = super().__call__(t, model, y)
+            return 2.0 * f_T, f_L
+
+    model, solution = _mms_model(3)
+    doubled = EDTModel(model.config, Doubled(solution))
+    assert doubled.forcing.kernel_tables(doubled) is None
+    y = solution.initial_state(model)
+    yp = model.rhs(0.0, y)
+    r1, r2 = np.zeros_like(y), np.zeros_like(y)
+    model.residual(0.1, y, yp, r1)
+    doubled.residual(0.1, y, yp, r2)
+    assert not np.allclose(r1[model.layout.q_dot], r2[model.layout.q_dot])
+    model.forcing = None  # a new forcing is packed anew
+    model.residual(0.1, y, yp, r2)
+    assert not np.allclose(r1[model.layout.q_dot], r2[model.layout.q_dot])
