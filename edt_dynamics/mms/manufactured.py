@@ -49,6 +49,12 @@ class Harmonic:
     omega: float
     phase: str
 
+    def value(self, t: float) -> float:
+        """The first entry of ``self(t)`` alone."""
+        if self.phase == "sin":
+            return self.amplitude * math.sin(self.omega * t)
+        return self.amplitude * math.cos(self.omega * t)
+
     def __call__(self, t: float) -> tuple[float, float, float]:
         A, w = self.amplitude, self.omega
         if self.phase == "sin":
@@ -122,7 +128,8 @@ class ManufacturedSolution:
     def displacement_history(self, times: np.ndarray, s: np.ndarray) -> np.ndarray:
         """``(len(times), 3, len(s))``: u*, v*, w* (m) at every time, the spatial functions evaluated once."""
         space = np.array([f(np.asarray(s, dtype=float))[0] for f in self.space])
-        amplitude = np.array([[f(t)[0] for f in self.time] for t in times])
+        values = [f.value if isinstance(f, Harmonic) else (lambda t, f=f: f(t)[0]) for f in self.time]
+        amplitude = np.array([[value(t) for value in values] for t in times])
         return amplitude[:, :, None] * space[None]
 
     def initial_state(self, model) -> np.ndarray:

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .. import state as S
 from ..parameters import SimulationConfig
 from ..simulation import Simulation
 from .manufactured import ManufacturedForcing, fem_solution
@@ -121,10 +122,8 @@ def run_level(config: SimulationConfig, grid: ErrorGrid = ErrorGrid()) -> LevelR
     lay, tether = sim.model.layout, sim.model.tether
     s = grid.s(config.tether.length)
     numeric = tether.evaluate(s, traj.y[:, lay.q].T)[0:3].transpose(2, 0, 1)  # (n_t, 3, n_s), one product
-    lib = np.zeros(2)
-    for k, tk in enumerate(traj.t):
-        exact_lib, _, _ = solution.libration(tk)
-        lib = np.maximum(lib, np.abs(traj.y[k, 20:22] - exact_lib[0:2]))
+    exact_lib = np.array([solution.libration(tk)[0][0:2] for tk in traj.t])  # alpha*, beta* at the grid times
+    lib = np.max(np.abs(traj.y[:, S.LIBRATION] - exact_lib), axis=0, initial=0.0)
     work = dict(traj.work)
     work["wall_s"] = wall
     return LevelResult(
