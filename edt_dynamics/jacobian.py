@@ -43,26 +43,35 @@ def colour_columns(pattern: sp.csc_matrix) -> np.ndarray:
 
 @jit
 def _greedy_colours(indptr, indices, n_rows, order):
+    """First-fit colouring of the columns in ``order``: the smallest colour none of whose columns shares a row.
+
+    The colours in use on each row are kept as a bit set (64 per word), so a
+    column's first free colour is the lowest clear bit of the OR over its rows.
+    """
     max_colours = 1024
-    used = np.zeros((max_colours, n_rows), dtype=np.bool_)
+    n_words = max_colours // 64
+    used = np.zeros((n_rows, n_words), dtype=np.uint64)  # bit c of row r: colour c has a column on row r
     colours = -np.ones(indptr.size - 1, dtype=np.int64)
     n_colours = 0
     for j in order:
-        rows = indices[indptr[j]:indptr[j + 1]]
-        for c in range(max_colours):
-            free = True
-            for r in rows:
-                if used[c, r]:
-                    free = False
-                    break
-            if free:
+        c = -1
+        for word in range(n_words):
+            taken = np.uint64(0)
+            for k in range(indptr[j], indptr[j + 1]):
+                taken |= used[indices[k], word]
+            if taken != np.uint64(0xFFFFFFFFFFFFFFFF):
+                bit = 0
+                while (taken >> np.uint64(bit)) & np.uint64(1):
+                    bit += 1
+                c = 64 * word + bit
                 break
-        else:
+        if c < 0:
             raise ValueError("more than 1024 colours needed")
         colours[j] = c
         n_colours = max(n_colours, c + 1)
-        for r in rows:
-            used[c, r] = True
+        mask = np.uint64(1) << np.uint64(c % 64)
+        for k in range(indptr[j], indptr[j + 1]):
+            used[indices[k], c // 64] |= mask
     return colours
 
 

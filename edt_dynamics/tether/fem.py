@@ -60,10 +60,18 @@ class HermiteMesh:
         self.index[free] = np.arange(int(free.sum()))
         self.n_q = int(free.sum())
         self.tip_row = int(self.index[-1, 2, 0])
-        self.labels = [
-            f"node{k}.{_KINDS[j]}{_COMPONENTS[c]}"
-            for k in range(n_nodes) for c in range(3) for j in range(2) if free[k, c, j]
-        ]
+        suffix = [f"{_KINDS[j]}{_COMPONENTS[c]}" for c in range(3) for j in range(2)]
+        node, dof = np.nonzero(free.reshape(n_nodes, 6))  # free DOF in (node, component, kind) order
+        self.labels = [f"node{k}.{suffix[d]}" for k, d in zip(node.tolist(), dof.tolist(), strict=True)]
+        # columns of the four shape functions of every element by component, -1 where constrained:
+        # node e + a // 2, DOF kind a % 2 for shape function a (eqs. 62-65)
+        self.element_columns = self.index[np.arange(self.num_elements)[:, None, None] + np.array([0, 0, 1, 1]),
+                                          np.arange(3)[:, None], np.array([0, 1, 0, 1])]  # (N_e, 3, 4)
+
+    def locate(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Element of each point ``s`` (the last for s = L) and its natural coordinate xi, eq. (61)."""
+        elem = np.clip((s / self.ell).astype(int), 0, self.num_elements - 1)
+        return elem, s / self.ell - elem
 
     def node_positions(self) -> np.ndarray:
         """s_bar of the nodes (m)."""
@@ -79,13 +87,10 @@ class HermiteMesh:
         function vanishes at the point (element ends) are kept as explicit zeros.
         """
         s = np.asarray(s, dtype=float)
-        elem = np.clip((s / self.ell).astype(int), 0, self.num_elements - 1)
-        xi = s / self.ell - elem
+        elem, xi = self.locate(s)
         P = s.size
         N, dN = hermite(xi, self.ell)  # (4, P): shape function a at point p
-        # columns (component, point, shape function a): node elem + a // 2, DOF kind a % 2
-        node = elem[None, :] + np.array([0, 0, 1, 1])[:, None]  # (4, P)
-        cols = self.index[node.T[None, :, :], np.arange(3)[:, None, None], np.array([0, 1, 0, 1])]  # (3, P, 4)
+        cols = self.element_columns[elem].transpose(1, 0, 2)  # (component, point, shape function)
         vals = np.stack([N.T, dN.T])  # (deriv, P, 4)
         ok = np.broadcast_to(cols >= 0, (2, 3, P, 4))
         counts = ok.sum(axis=3).ravel()  # entries per row, rows (deriv, component, point) = 6P rows
@@ -105,25 +110,24 @@ def _mass_matrix(mesh: HermiteMesh) -> sp.csc_matrix:
     """Consistent mass ``int N_i N_j ds`` per component (exact: Gauss-5 on cubics), eq. (59).
 
     The tip row is replaced by the dynamic boundary condition ``w''(L) = B_L3``, eq. (38).
-    Assembled straight into CSC arrays: every product ``(W_p N_i(s_p)) N_j(s_p)``
-    is summed in increasing p, the order (and so the rounding) of the sparse
-    product ``B^T diag(W) B`` per component.
+    Assembled straight into CSC arrays from the shape functions of every element:
+    every product ``(W_p N_i(s_p)) N_j(s_p)`` is summed in increasing p, the
+    order (and so the rounding) of the sparse product ``B^T diag(W) B`` per
+    component with ``B = mesh.basis_at(s)``.
     """
     xi, w = quadrature.gauss_legendre(5)
     s = mesh.element_points(xi)
     W = np.tile(w * mesh.ell, mesh.num_elements)
-    B = mesh.basis_at(s)
-    P, n = s.size, mesh.n_q
-    # the u, v, w rows of the basis: at most four entries (one element's shape functions) per row
-    counts = np.diff(B.indptr[: 3 * P + 1])
-    row = np.repeat(np.arange(3 * P), counts)
-    col, val = B.indices[: row.size].astype(np.int64), B.data[: row.size]
-    # all pairs (k1, k2) of entries of one basis row, in (row, k1, k2) order: p increasing per matrix entry
-    per_row = counts[row]
-    k1 = np.repeat(np.arange(row.size), per_row)
-    k2 = B.indptr[row[k1]] + (np.arange(k1.size) - np.repeat(np.cumsum(per_row) - per_row, per_row))
-    i, j = col[k1], col[k2]
-    terms = (W[row[k1] % P] * val[k1]) * val[k2]
+    n = mesh.n_q
+    elem, x = mesh.locate(s)
+    N = hermite(x, mesh.ell)[0].T  # (P, 4): the basis values of mesh.basis_at(s), every component
+    # products of shape functions a, b at point p on component c, in (c, p, a, b) order: p increasing per entry
+    cols = mesh.element_columns[elem].transpose(1, 0, 2)  # (3, P, 4), -1 where constrained
+    i = np.broadcast_to(cols[:, :, :, None], cols.shape + (4,))
+    j = np.broadcast_to(cols[:, :, None, :], cols.shape + (4,))
+    valid = (i >= 0) & (j >= 0)
+    i, j = i[valid], j[valid]
+    terms = np.broadcast_to((W[:, None] * N)[:, :, None] * N[:, None, :], valid.shape)[valid]
     keep = i != mesh.tip_row  # M[tip_row, :] = 0 ...
     i, j, terms = i[keep], j[keep], terms[keep]
     # entries of the band |i - j| <= bw, numbered in CSC order (column-major, rows increasing)
