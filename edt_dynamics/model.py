@@ -195,6 +195,9 @@ class EDTModel:
 
         The tether rows take alpha'', beta'' and omega_A' from ``y'`` rather
         than from the chain, so that they do not depend on the end coordinates.
+        One compiled call on the packed model (:meth:`_pack`): the numbers of
+        :func:`edt_dynamics.kernels.residual` with the forcing of ``self.forcing``,
+        bit for bit, without the cost of passing the argument tuples.
         """
         fb, ib, python_forcing = self._packed or self._pack()
         if python_forcing:
