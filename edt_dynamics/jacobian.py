@@ -43,33 +43,43 @@ def colour_columns(pattern: sp.csc_matrix) -> np.ndarray:
 
 @jit
 def _greedy_colours(indptr, indices, n_rows, order):
+    """First-fit colouring of the columns in ``order``: the smallest colour none of whose columns shares a row.
+
+    The colours in use on each row are kept as a bit set (64 per word), so a
+    column's first free colour is the lowest clear bit of the OR over its rows.
+    """
     max_colours = 1024
-    used = np.zeros((max_colours, n_rows), dtype=np.bool_)
+    n_words = max_colours // 64
+    used = np.zeros((n_rows, n_words), dtype=np.uint64)  # bit c of row r: colour c has a column on row r
     colours = -np.ones(indptr.size - 1, dtype=np.int64)
     n_colours = 0
     for j in order:
-        rows = indices[indptr[j]:indptr[j + 1]]
-        for c in range(max_colours):
-            free = True
-            for r in rows:
-                if used[c, r]:
-                    free = False
-                    break
-            if free:
+        c = -1
+        for word in range(n_words):
+            taken = np.uint64(0)
+            for k in range(indptr[j], indptr[j + 1]):
+                taken |= used[indices[k], word]
+            if taken != np.uint64(0xFFFFFFFFFFFFFFFF):
+                bit = 0
+                while (taken >> np.uint64(bit)) & np.uint64(1):
+                    bit += 1
+                c = 64 * word + bit
                 break
-        else:
+        if c < 0:
             raise ValueError("more than 1024 colours needed")
         colours[j] = c
         n_colours = max(n_colours, c + 1)
-        for r in rows:
-            used[c, r] = True
+        mask = np.uint64(1) << np.uint64(c % 64)
+        for k in range(indptr[j], indptr[j + 1]):
+            used[indices[k], c // 64] |= mask
     return colours
 
 
 def _split_by(labels: np.ndarray, n: int) -> list[np.ndarray]:
     """Indices of each label 0..n-1, ascending within a label (``np.nonzero(labels == c)[0]`` for every c at once)."""
     order = np.argsort(labels, kind="stable")
-    return np.split(order, np.cumsum(np.bincount(labels, minlength=n))[:-1])
+    bounds = np.concatenate([[0], np.cumsum(np.bincount(labels, minlength=n))]).tolist()
+    return [order[a:b] for a, b in zip(bounds[:-1], bounds[1:], strict=True)]  # np.split's views, less overhead
 
 
 class ColouredJacobian:
@@ -109,26 +119,43 @@ class ColouredJacobian:
         self.n_evaluations = 0  # finite-difference Jacobian evaluations
         self._res = np.zeros(self.n)
 
-    def _entry_lookup(self, matrix: sp.spmatrix) -> np.ndarray:
-        """CSC data of ``matrix`` scattered onto the pattern's entries (must be a subset)."""
-        coo = sp.coo_matrix(matrix)
+    def _entry_lookup(self, matrix: sp.spmatrix | tuple) -> np.ndarray:
+        """CSC data of ``matrix`` scattered onto the pattern's entries (must be a subset).
+
+        ``matrix`` is a sparse matrix or its COO triple ``(row, col, data)``.
+        """
+        row, col, data = matrix if isinstance(matrix, tuple) else self._coo(matrix)
         n = self.n
         keys = self._col_of_entry.astype(np.int64) * n + self._row_of_entry  # increasing in CSC order
-        pos = np.searchsorted(keys, coo.col.astype(np.int64) * n + coo.row)
-        if np.any(keys[np.minimum(pos, keys.size - 1)] != coo.col.astype(np.int64) * n + coo.row):
+        wanted = col.astype(np.int64) * n + row
+        pos = np.searchsorted(keys, wanted)
+        if np.any(keys[np.minimum(pos, keys.size - 1)] != wanted):
             raise ValueError("matrix has entries outside the sparsity pattern")
         out = np.zeros(self.pattern.nnz)
-        np.add.at(out, pos, coo.data)
+        np.add.at(out, pos, data)
         return out
 
+    @staticmethod
+    def _coo(matrix) -> tuple:
+        """``(row, col, data)`` of a sparse matrix (read straight off a CSC matrix's arrays)."""
+        if sp.issparse(matrix) and matrix.format == "csc":
+            return matrix.indices, np.repeat(np.arange(matrix.shape[1]), np.diff(matrix.indptr)), matrix.data
+        coo = sp.coo_matrix(matrix)
+        return coo.row, coo.col, coo.data
+
     def _constant_yp_part(self) -> np.ndarray:
+        """dR/dy' without the differenced columns: identity on the global and q rows, the mass on the q_dot rows."""
         lay = self.model.layout
         n_g, n_q = S.N_GLOBAL, self.model.tether.n_q
-        eye = sp.identity(n_g + n_q, format="csc")
-        blocks = sp.block_diag([eye, self.model.tether.mass], format="csc")
-        assert blocks.shape == (lay.size, lay.size)
-        data = self._entry_lookup(blocks)
-        self._yp_entries = np.nonzero(np.isin(self._col_of_entry, self.YP_COLUMNS))[0]
+        n_eye = n_g + n_q
+        m_row, m_col, m_data = self._coo(self.model.tether.mass)
+        assert n_eye + self.model.tether.mass.shape[0] == lay.size
+        eye = np.arange(n_eye)
+        data = self._entry_lookup((np.concatenate([eye, n_eye + m_row]), np.concatenate([eye, n_eye + m_col]),
+                                   np.concatenate([np.ones(n_eye), m_data])))
+        differenced = np.zeros(self.n, dtype=bool)
+        differenced[self.YP_COLUMNS] = True
+        self._yp_entries = np.nonzero(differenced[self._col_of_entry])[0]
         data[self._yp_entries] = 0.0  # these columns are differenced in full
         return data
 

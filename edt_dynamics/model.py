@@ -32,7 +32,7 @@ from . import state as S
 from .magnetic import Dipole
 from .parameters import SimulationConfig
 from .tether import amm, fem
-from .tether.discretisation import TetherDiscretisation
+from .tether.discretisation import TetherDiscretisation, basis_coupling
 
 #: Tether discretisations by name (``discretization.method``).
 DISCRETISATIONS = {
@@ -105,7 +105,7 @@ class EDTModel:
         self.tether: TetherDiscretisation = DISCRETISATIONS[config.discretization.method](config)
         self.layout = S.StateLayout(self.tether.n_q)
         self.dipole = Dipole.from_environment(config.environment)
-        self.forcing = forcing
+        self._forcing_object = forcing
         self._current = config.scenario.current
         tp = config.tether
         self.L = tp.length
@@ -129,6 +129,17 @@ class EDTModel:
         self._dip = (self.dipole.mu_M, self.dipole.u_ECEF, self.dipole.rotation_rate,
                      self.dipole.greenwich_angle, self._current)
         self.n_rhs = 0  # work counter: right-hand-side / residual evaluations
+        self._packed = None  # (fb, ib, forcing in Python): see _pack
+
+    @property
+    def forcing(self):
+        """Manufactured-solution forcing, or None for the physical model."""
+        return self._forcing_object
+
+    @forcing.setter
+    def forcing(self, forcing) -> None:
+        self._forcing_object = forcing
+        self._packed = None
 
     @property
     def current(self) -> float:
@@ -139,6 +150,22 @@ class EDTModel:
     def current(self, amperes: float) -> None:
         self._current = float(amperes)
         self._dip = self._dip[:4] + (self._current,)
+        if self._packed is not None:
+            self._packed[0][K.CURRENT_SLOT] = self._current
+
+    def _pack(self) -> tuple:
+        """The model's constants in the two arrays of :func:`edt_dynamics.kernels.pack_model` (built once).
+
+        A manufactured forcing that offers ``kernel_tables`` is packed too and
+        evaluated inside the compiled call; any other forcing is called from
+        Python (third entry True).
+        """
+        tables = None
+        if self.forcing is not None and hasattr(self.forcing, "kernel_tables"):
+            tables = self.forcing.kernel_tables(self)
+        fb, ib = K.pack_model(self._disc, self._mass, self._prm, self._dip, tables)
+        self._packed = (fb, ib, self.forcing is not None and tables is None)
+        return self._packed
 
     # ------------------------------------------------------------------ forms
     def _forcing(self, t: float, y: np.ndarray):
@@ -151,7 +178,12 @@ class EDTModel:
 
     def rhs(self, t: float, y: np.ndarray) -> np.ndarray:
         """Explicit form ``y' = F(t, y)``."""
-        g_dot, load = K.equations(t, y, y, False, self._disc, self._prm, self._dip, *self._forcing(t, y))
+        fb, ib, python_forcing = self._packed or self._pack()
+        if python_forcing:
+            g_dot, load = K.equations_packed(t, y, fb, ib, *self._forcing(t, y))
+        else:
+            self.n_rhs += 1
+            g_dot, load = K.equations_packed(t, y, fb, ib, self._no_forcing, self._zero3, False)
         out = np.empty_like(y)
         out[: S.N_GLOBAL] = g_dot
         out[self.layout.q] = y[self.layout.q_dot]
@@ -163,8 +195,16 @@ class EDTModel:
 
         The tether rows take alpha'', beta'' and omega_A' from ``y'`` rather
         than from the chain, so that they do not depend on the end coordinates.
+        One compiled call on the packed model (:meth:`_pack`): the numbers of
+        :func:`edt_dynamics.kernels.residual` with the forcing of ``self.forcing``,
+        bit for bit, without the cost of passing the argument tuples.
         """
-        K.residual(t, y, yp, res, self._disc, self._mass, self._prm, self._dip, *self._forcing(t, y))
+        fb, ib, python_forcing = self._packed or self._pack()
+        if python_forcing:
+            K.residual_packed(t, y, yp, res, fb, ib, *self._forcing(t, y))
+        else:  # no forcing, or the manufactured forcing evaluated inside the compiled call
+            self.n_rhs += 1
+            K.residual_packed(t, y, yp, res, fb, ib, self._no_forcing, self._zero3, False)
 
     # ------------------------------------------------------------- structure
     def jacobian_sparsity(self) -> sp.csc_matrix:
@@ -176,37 +216,37 @@ class EDTModel:
         and to the coordinates of T(0, t) (through r_A'').
         """
         disc, n_g = self.tether, S.N_GLOBAL
-        N = self.layout.size
+        N, n_q, P = self.layout.size, disc.n_q, disc.n_points
         q0, qd0 = self.layout.q.start, self.layout.q_dot.start
         ends = np.nonzero(np.any(disc.end_slopes != 0, axis=(0, 1)) | (disc.tip != 0))[0]
         start = np.nonzero(np.any(disc.end_slopes[0] != 0, axis=0))[0]
-        P = disc.n_points
-        pts = abs(disc.basis).tocsr()
-        any_field = sum(pts[k * P:(k + 1) * P] for k in range(6))
-        local = (any_field.T @ any_field + abs(disc.mass)).tocoo()
+        # pairs of coordinates whose basis functions (any field) are both non-zero at a quadrature
+        # point: ``A^T A`` for the (P, n_q) pattern A of the six fields; plus the mass matrix
+        basis = sp.csr_matrix(disc.basis)
+        coupled_rows, coupled_cols = basis_coupling(basis.indptr, basis.indices, basis.data, P)
+        mass = sp.csc_matrix(disc.mass)
+        mass_cols = np.repeat(np.arange(n_q), np.diff(mass.indptr))
+        in_mass = mass.data != 0
+        local_rows = np.concatenate([coupled_rows, mass.indices[in_mass]])
+        local_cols = np.concatenate([coupled_cols, mass_cols[in_mass]])
         g = np.arange(n_g)
-        tether_rows = qd0 + np.arange(disc.n_q)
+        idx = np.arange(n_q)
+        tether_rows = qd0 + idx
         global_rows = np.append(g, qd0 + disc.tip_row)
         global_cols = np.concatenate([g, q0 + ends, qd0 + ends])
-        rows, cols = [], []
-
-        def block(r, c):
-            rr, cc = np.meshgrid(r, c, indexing="ij")
-            rows.append(rr.ravel())
-            cols.append(cc.ravel())
-
-        block(global_rows, global_cols)
-        block(tether_rows, np.concatenate([g, q0 + start, qd0 + start]))
         at_end = np.nonzero(np.any(disc.end_test != 0, axis=1))[0]  # boundary term T(L) (AMM)
         tip_cols = np.nonzero(np.any(disc.end_slopes[1] != 0, axis=0))[0]
-        block(qd0 + at_end, np.concatenate([q0 + tip_cols, qd0 + tip_cols]))
+        blocks = [  # (rows, cols) of dense blocks
+            (global_rows, global_cols),
+            (tether_rows, np.concatenate([g, q0 + start, qd0 + start])),
+            (qd0 + at_end, np.concatenate([q0 + tip_cols, qd0 + tip_cols])),
+        ]
+        rows = [np.repeat(r, c.size) for r, c in blocks]
+        cols = [np.tile(c, r.size) for r, c in blocks]
         for off in (q0, qd0):
-            rows.append(qd0 + local.row)
-            cols.append(off + local.col)
-            idx = np.arange(disc.n_q)
-            rows.append(q0 + idx)  # q' - q_dot rows
-            cols.append(off + idx)
+            rows += [qd0 + local_rows, q0 + idx]  # tether rows; q' - q_dot rows
+            cols += [off + local_cols, off + idx]
         rows, cols = np.concatenate(rows), np.concatenate(cols)
-        J = sp.coo_matrix((np.ones(rows.size), (rows, cols)), shape=(N, N)).tocsc()
+        J = sp.csc_matrix((np.ones(rows.size), (rows, cols)), shape=(N, N))  # duplicates summed
         J.data[:] = 1.0
         return J

@@ -49,6 +49,12 @@ class Harmonic:
     omega: float
     phase: str
 
+    def value(self, t: float) -> float:
+        """The first entry of ``self(t)`` alone."""
+        if self.phase == "sin":
+            return self.amplitude * math.sin(self.omega * t)
+        return self.amplitude * math.cos(self.omega * t)
+
     def __call__(self, t: float) -> tuple[float, float, float]:
         A, w = self.amplitude, self.omega
         if self.phase == "sin":
@@ -122,7 +128,8 @@ class ManufacturedSolution:
     def displacement_history(self, times: np.ndarray, s: np.ndarray) -> np.ndarray:
         """``(len(times), 3, len(s))``: u*, v*, w* (m) at every time, the spatial functions evaluated once."""
         space = np.array([f(np.asarray(s, dtype=float))[0] for f in self.space])
-        amplitude = np.array([[f(t)[0] for f in self.time] for t in times])
+        values = [f.value if isinstance(f, Harmonic) else (lambda t, f=f: f(t)[0]) for f in self.time]
+        amplitude = np.array([[value(t) for value in values] for t in times])
         return amplitude[:, :, None] * space[None]
 
     def initial_state(self, model) -> np.ndarray:
@@ -177,6 +184,19 @@ class ManufacturedForcing:
             end = tuple(np.ascontiguousarray([x[k] for x in ends]) for k in range(2))
             self._tables[key] = quad + end
         return self._tables[key]
+
+    def kernel_tables(self, model) -> tuple | None:
+        """``(harmonics (5, 3), Sv, Ss, Sss, Sv_end, Ss_end)`` for the packed kernels, or None.
+
+        With these :func:`edt_dynamics.kernels.residual_packed` evaluates this forcing
+        (:func:`edt_dynamics.kernels.harmonic_forcing`, exactly what :meth:`__call__`
+        does) inside the residual call. None if the time functions are not all
+        :class:`Harmonic` or if a subclass changes :meth:`__call__`: the model then
+        calls the forcing from Python.
+        """
+        if self._harmonics is None or type(self).__call__ is not ManufacturedForcing.__call__:
+            return None
+        return (self._harmonics, *self._spatial_tables(model))
 
     def __call__(self, t: float, model, y: np.ndarray):
         if self._harmonics is not None:

@@ -60,37 +60,45 @@ class HermiteMesh:
         self.index[free] = np.arange(int(free.sum()))
         self.n_q = int(free.sum())
         self.tip_row = int(self.index[-1, 2, 0])
-        self.labels = [
-            f"node{k}.{_KINDS[j]}{_COMPONENTS[c]}"
-            for k in range(n_nodes) for c in range(3) for j in range(2) if free[k, c, j]
-        ]
+        suffix = [f"{_KINDS[j]}{_COMPONENTS[c]}" for c in range(3) for j in range(2)]
+        node, dof = np.nonzero(free.reshape(n_nodes, 6))  # free DOF in (node, component, kind) order
+        self.labels = [f"node{k}.{suffix[d]}" for k, d in zip(node.tolist(), dof.tolist(), strict=True)]
+        # columns of the four shape functions of every element by component, -1 where constrained:
+        # node e + a // 2, DOF kind a % 2 for shape function a (eqs. 62-65)
+        self.element_columns = self.index[np.arange(self.num_elements)[:, None, None] + np.array([0, 0, 1, 1]),
+                                          np.arange(3)[:, None], np.array([0, 1, 0, 1])]  # (N_e, 3, 4)
+
+    def locate(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Element of each point ``s`` (the last for s = L) and its natural coordinate xi, eq. (61)."""
+        elem = np.clip((s / self.ell).astype(int), 0, self.num_elements - 1)
+        return elem, s / self.ell - elem
 
     def node_positions(self) -> np.ndarray:
         """s_bar of the nodes (m)."""
         return np.linspace(0.0, self.length, self.num_elements + 1)
 
     def basis_at(self, s: np.ndarray) -> sp.csr_matrix:
-        """Sparse ``(6 len(s), n_q)`` map to u, v, w, u', v', w' at points ``s``."""
+        """Sparse ``(6 len(s), n_q)`` map to u, v, w, u', v', w' at points ``s``.
+
+        Row ``k P + p`` holds field k (u, v, w, u', v', w') at point p: the
+        four shape functions (62)-(65) of the element containing ``s[p]`` on the
+        free coordinates of its two nodes, in increasing column order. Built in
+        one vectorised pass straight into CSR arrays; entries whose shape
+        function vanishes at the point (element ends) are kept as explicit zeros.
+        """
         s = np.asarray(s, dtype=float)
-        elem = np.clip((s / self.ell).astype(int), 0, self.num_elements - 1)
-        xi = s / self.ell - elem
+        elem, xi = self.locate(s)
         P = s.size
-        rows, cols, vals = [], [], []
-        for a in range(4):
-            N, dN = hermite(xi, self.ell)
-            node = elem + a // 2
-            for c in range(3):
-                col = self.index[node, c, a % 2]
-                ok = col >= 0
-                pts = np.nonzero(ok)[0]
-                for deriv, table in ((0, N), (1, dN)):
-                    rows.append((3 * deriv + c) * P + pts)
-                    cols.append(col[ok])
-                    vals.append(table[a][ok])
-        return sp.csr_matrix(
-            (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-            shape=(6 * P, self.n_q),
-        )
+        N, dN = hermite(xi, self.ell)  # (4, P): shape function a at point p
+        cols = self.element_columns[elem].transpose(1, 0, 2)  # (component, point, shape function)
+        vals = np.stack([N.T, dN.T])  # (deriv, P, 4)
+        ok = np.broadcast_to(cols >= 0, (2, 3, P, 4))
+        counts = ok.sum(axis=3).ravel()  # entries per row, rows (deriv, component, point) = 6P rows
+        indptr = np.zeros(6 * P + 1, dtype=np.int32)
+        np.cumsum(counts, out=indptr[1:])
+        indices = np.broadcast_to(cols, (2, 3, P, 4))[ok].astype(np.int32)
+        data = np.broadcast_to(vals[:, None], (2, 3, P, 4))[ok]
+        return sp.csr_matrix((data, indices, indptr), shape=(6 * P, self.n_q))
 
     def element_points(self, xi: np.ndarray) -> np.ndarray:
         """s_bar of the points ``xi`` in every element, element-major, (N_e * G,)."""
@@ -99,20 +107,48 @@ class HermiteMesh:
 
 
 def _mass_matrix(mesh: HermiteMesh) -> sp.csc_matrix:
-    """Consistent mass ``int N_i N_j ds`` per component (exact: Gauss-5 on cubics)."""
+    """Consistent mass ``int N_i N_j ds`` per component (exact: Gauss-5 on cubics), eq. (59).
+
+    The tip row is replaced by the dynamic boundary condition ``w''(L) = B_L3``, eq. (38).
+    Assembled straight into CSC arrays from the shape functions of every element:
+    every product ``(W_p N_i(s_p)) N_j(s_p)`` is summed in increasing p, the
+    order (and so the rounding) of the sparse product ``B^T diag(W) B`` per
+    component with ``B = mesh.basis_at(s)``.
+    """
     xi, w = quadrature.gauss_legendre(5)
     s = mesh.element_points(xi)
     W = np.tile(w * mesh.ell, mesh.num_elements)
-    B = mesh.basis_at(s)
-    P = s.size
-    M = sp.csr_matrix((mesh.n_q, mesh.n_q))
-    for c in range(3):
-        Bc = B[c * P:(c + 1) * P]
-        M = M + Bc.T @ sp.diags(W) @ Bc
-    M = sp.lil_matrix(M)
-    M[mesh.tip_row, :] = 0.0
-    M[mesh.tip_row, mesh.tip_row] = 1.0  # w''(L) = B_L3, eq. (38)
-    return sp.csc_matrix(M)
+    n = mesh.n_q
+    elem, x = mesh.locate(s)
+    N = hermite(x, mesh.ell)[0].T  # (P, 4): the basis values of mesh.basis_at(s), every component
+    # products of shape functions a, b at point p on component c, in (c, p, a, b) order: p increasing per entry
+    cols = mesh.element_columns[elem].transpose(1, 0, 2)  # (3, P, 4), -1 where constrained
+    i = np.broadcast_to(cols[:, :, :, None], cols.shape + (4,))
+    j = np.broadcast_to(cols[:, :, None, :], cols.shape + (4,))
+    valid = (i >= 0) & (j >= 0)
+    i, j = i[valid], j[valid]
+    terms = np.broadcast_to((W[:, None] * N)[:, :, None] * N[:, None, :], valid.shape)[valid]
+    keep = i != mesh.tip_row  # M[tip_row, :] = 0 ...
+    i, j, terms = i[keep], j[keep], terms[keep]
+    # entries of the band |i - j| <= bw, numbered in CSC order (column-major, rows increasing)
+    bw = int(np.abs(i - j).max(initial=0))
+    cell = j * (2 * bw + 1) + (i - j + bw)
+    tip = mesh.tip_row * (2 * bw + 1) + bw
+    present = np.zeros(n * (2 * bw + 1), dtype=bool)
+    present[cell] = True
+    present[tip] = True  # ... and M[tip_row, tip_row] = 1
+    slot = np.cumsum(present) - 1
+    # bincount sums sequentially in the order of ``terms``: the sparse product's rounding
+    data = np.bincount(slot[cell], weights=terms, minlength=int(slot[-1]) + 1)
+    data[slot[tip]] = 1.0
+    cells = np.flatnonzero(present)
+    nonzero = data != 0.0  # the sparse product drops exact zeros
+    cells, data = cells[nonzero], data[nonzero]
+    cols = cells // (2 * bw + 1)
+    rows = cols + cells % (2 * bw + 1) - bw
+    indptr = np.zeros(n + 1, dtype=np.int32)
+    np.cumsum(np.bincount(cols, minlength=n), out=indptr[1:])
+    return sp.csc_matrix((data, rows.astype(np.int32), indptr), shape=(n, n))
 
 
 def build_fem(length: float, num_elements: int, rule: str, points: int) -> TetherDiscretisation:
