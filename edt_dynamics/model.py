@@ -153,6 +153,14 @@ class EDTModel:
         if self._packed is not None:
             self._packed[0][K.CURRENT_SLOT] = self._current
 
+    def packed(self) -> tuple:
+        """``(fb, ib, forcing_in_python)``: the packed constants of :func:`edt_dynamics.kernels.residual_packed`.
+
+        The arrays are updated in place when the current changes; they are
+        rebuilt (new arrays) only if the forcing is replaced.
+        """
+        return self._packed or self._pack()
+
     def _pack(self) -> tuple:
         """The model's constants in the two arrays of :func:`edt_dynamics.kernels.pack_model` (built once).
 

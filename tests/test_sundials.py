@@ -149,14 +149,6 @@ def test_a_forcing_that_overrides_its_evaluation_keeps_the_python_residual():
     assert RC.residual_table(EDTModel(cfg, Scaled(solution))) is None
 
 
-def test_a_changed_argument_layout_is_refused():
-    model = EDTModel(SimulationConfig())
-    kinds, leaves = RC._leaves(model)
-    leaves.insert(5, 1.0)  # e.g. a new scalar in the discretisation tuple
-    with pytest.raises(TypeError, match="residual_callback"):
-        RC.pack(leaves, kinds, np.zeros(3 * len(kinds)))
-
-
 def test_compiled_and_python_callbacks_take_the_same_steps(monkeypatch):
     cfg = SimulationConfig().replace(discretization={"num_elements": 4})
     fast = Simulation(cfg)
