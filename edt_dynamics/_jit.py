@@ -2,6 +2,10 @@
 
 ``jit`` compiles with ``cache=True`` (compiled code is kept in ``__pycache__``,
 so only the first run on a machine pays the compile time) and ``nogil``.
+``jit_reassociate`` also lets LLVM reorder sums (and fuse multiply-adds) so
+that dot products vectorise: only for the Newton solve, whose rounding does
+not reach the solution (IDA's error test decides the accuracy), never for
+the model.
 Setting ``EDT_NO_JIT=1`` runs everything as plain Python, e.g. to debug.
 """
 
@@ -15,7 +19,10 @@ ENABLED = os.environ.get("EDT_NO_JIT") != "1"
 if not ENABLED:
     def jit(func):
         return func
+
+    jit_reassociate = jit
 else:
     from numba import njit
 
     jit = njit(cache=True, nogil=True)
+    jit_reassociate = njit(cache=True, nogil=True, fastmath={"reassoc", "contract", "nsz"})

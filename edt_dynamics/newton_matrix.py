@@ -34,14 +34,14 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 from . import state as S
-from ._jit import jit
+from ._jit import jit_reassociate
 
-# Destinations of the entries of J (see NewtonMatrix._scatter_maps)
+# Destinations of the entries of J (see NewtonMatrix._build_maps)
 _SKIP, _BB, _BI, _IB, _II = 0, 1, 2, 3, 4
 
 
 # --------------------------------------------------------------------------- band LU
-@jit
+@jit_reassociate
 def band_lu(ab, kl, ku, piv):
     """LU with partial pivoting of a band matrix, in place (LINPACK ``dgbfa`` order).
 
@@ -86,7 +86,7 @@ def band_lu(ab, kl, ku, piv):
     return 0
 
 
-@jit
+@jit_reassociate
 def band_solve(ab, kl, ku, piv, x):
     """Solve ``A x = b`` in place with the factors of :func:`band_lu` (``x`` holds b on entry)."""
     n = ab.shape[0]
@@ -106,7 +106,7 @@ def band_solve(ab, kl, ku, piv, x):
         x[k] = acc / ab[k, kl]
 
 
-@jit
+@jit_reassociate
 def band_solve_many(ab, kl, ku, piv, X):
     """Solve ``A X = B`` in place for the columns of ``X`` (n, m), B on entry (rows updated whole: SIMD)."""
     n, m = X.shape
@@ -133,12 +133,13 @@ def band_solve_many(ab, kl, ku, piv, X):
 
 
 # --------------------------------------------------------------------------- factor / solve
-@jit
-def factor(J, cj, kind, dest_r, dest_c, is_q, n_b, kl, ku, Abb, ab, piv, Sbb, spiv, W,
+@jit_reassociate
+def factor(J, cj, kind, dest_r, dest_c, is_q, n_b, kl, ku, Abb, ab, piv, Sbb, spiv, W, WT,
            bi_row, bi_col, bi_val, bi_entry, q_val, q_entry):
     """Scatter the CSC data ``J`` into the reduced blocks and factor them.
 
-    ``W`` (n_i, n_b) receives ``A_ib`` and is overwritten by ``A_ii^-1 A_ib``.
+    ``W`` (n_i, n_b) receives ``A_ib`` and is overwritten by ``A_ii^-1 A_ib``;
+    ``WT`` (n_b, n_i) gets its transpose, the layout the solve reads.
     Returns 0, or a positive number if a block is singular (IDA then retries
     with a smaller step).
     """
@@ -176,13 +177,16 @@ def factor(J, cj, kind, dest_r, dest_c, is_q, n_b, kl, ku, Abb, ab, piv, Sbb, sp
         r, ci, v = bi_row[m], bi_col[m], bi_val[m]
         for c in range(n_b):
             Sbb[r, c + n_b - 1 - r] -= v * W[ci, c]
+    for r in range(n_i):
+        for c in range(n_b):
+            WT[c, r] = W[r, c]
     info = band_lu(Sbb, n_b - 1, n_b - 1, spiv)
     return 0 if info == 0 else n_i + info
 
 
-@jit
-def solve(b, x, cj, n_q, n_b, kl, ku, pos, ab, piv, Sbb, spiv, W, bi_row, bi_col, bi_val,
-          q_row, q_col, q_val, zb, zi):
+@jit_reassociate
+def solve(b, x, cj, n_q, n_b, kl, ku, pos, ab, piv, Sbb, spiv, WT, bi_row, bi_col, bi_val,
+          q_ptr, q_col, q_val, zb, zi):
     """Solve ``J x = b`` with the factors of :func:`factor` (``x`` may be ``b``).
 
     ``pos[k]`` is the reduced position of tether coordinate k: ``< n_b`` in
@@ -199,23 +203,25 @@ def solve(b, x, cj, n_q, n_b, kl, ku, pos, ab, piv, Sbb, spiv, W, bi_row, bi_col
             zb[p] = b[v0 + k]
         else:
             zi[p - n_b] = b[v0 + k]
-    for m in range(q_row.size):  # the q columns, through dq = (b_q + dq_dot) / cj
-        p = q_row[m]
-        v = q_val[m] * b[q0 + q_col[m]]
+    # the q columns, through dq = (b_q + dq_dot) / cj: a CSR product, one row of the reduced system at a time
+    for p in range(n_b + n_i):
+        acc = 0.0
+        for m in range(q_ptr[p], q_ptr[p + 1]):
+            acc += q_val[m] * b[q0 + q_col[m]]
         if p < n_b:
-            zb[p] -= v
+            zb[p] -= acc
         else:
-            zi[p - n_b] -= v
+            zi[p - n_b] -= acc
     if n_i > 0:
         band_solve(ab, kl, ku, piv, zi)
     for m in range(bi_row.size):
         zb[bi_row[m]] -= bi_val[m] * zi[bi_col[m]]
     band_solve(Sbb, n_b - 1, n_b - 1, spiv, zb)
-    for r in range(n_i):
-        acc = 0.0
-        for c in range(n_b):
-            acc += W[r, c] * zb[c]
-        zi[r] -= acc
+    for c in range(n_b):  # zi -= W zb, by columns of W (rows of WT): contiguous, vectorised
+        zc = zb[c]
+        if zc != 0.0:
+            for r in range(n_i):
+                zi[r] -= WT[c, r] * zc
     inv_cj = 1.0 / cj
     for r in range(g):
         x_r = zb[r]
@@ -301,7 +307,9 @@ class NewtonMatrix:
         e_bi = np.nonzero(bi)[0]
         self.bi_entry, self.bi_row, self.bi_col = e_bi, pr[e_bi], pc[e_bi] - n_b
         e_q = np.nonzero(keep & is_q)[0]
-        self.q_entry, self.q_row, self.q_col = e_q, pr[e_q], cols[e_q] - g
+        e_q = e_q[np.lexsort((cols[e_q], pr[e_q]))]  # by reduced row: the solve runs them as CSR rows
+        self.q_entry, self.q_col = e_q, cols[e_q] - g
+        self.q_ptr = np.concatenate([[0], np.cumsum(np.bincount(pr[e_q], minlength=n_b + self.n_i))]).astype(np.int64)
         n_i = self.n_i
         self.Abb = np.zeros((n_b, n_b))
         self.ab = np.zeros((n_i, 2 * self.kl + self.ku + 1))
@@ -309,6 +317,7 @@ class NewtonMatrix:
         self.Sbb = np.zeros((n_b, 3 * n_b - 2))
         self.spiv = np.zeros(n_b, dtype=np.int64)
         self.W = np.zeros((n_i, n_b))  # A_ib, then A_ii^-1 A_ib
+        self.WT = np.zeros((n_b, n_i))
         self.bi_val = np.zeros(e_bi.size)
         self.q_val = np.zeros(e_q.size)
         self.zb = np.zeros(n_b)
@@ -319,13 +328,13 @@ class NewtonMatrix:
         """Factor J (CSC data in the pattern's order) for IDA's ``cj``; 0 on success."""
         self.cj[0] = cj
         return int(factor(J, cj, self.kind, self.dest_r, self.dest_c, self.is_q, self.n_b, self.kl, self.ku, self.Abb,
-                          self.ab, self.piv, self.Sbb, self.spiv, self.W, self.bi_row, self.bi_col, self.bi_val,
+                          self.ab, self.piv, self.Sbb, self.spiv, self.W, self.WT, self.bi_row, self.bi_col, self.bi_val,
                           self.bi_entry, self.q_val, self.q_entry))
 
     def solve(self, b: np.ndarray, x: np.ndarray | None = None) -> np.ndarray:
         """``x = J^-1 b`` with the last factorisation."""
         x = np.empty_like(b) if x is None else x
         solve(b, x, self.cj[0], self.n_q, self.n_b, self.kl, self.ku, self.pos, self.ab, self.piv, self.Sbb,
-              self.spiv, self.W, self.bi_row, self.bi_col, self.bi_val, self.q_row, self.q_col, self.q_val,
+              self.spiv, self.WT, self.bi_row, self.bi_col, self.bi_val, self.q_ptr, self.q_col, self.q_val,
               self.zb, self.zi)
         return x

@@ -122,7 +122,7 @@ def _check(flag: int, what: str) -> None:
 
 # --------------------------------------------------------------------------- the solve callback
 # Content table of the solver (int64 each): addresses of the workspace arrays, then the sizes.
-_TABLE = ("ab", "piv", "Sbb", "spiv", "W", "bi_row", "bi_col", "bi_val", "q_row", "q_col", "q_val", "zb", "zi",
+_TABLE = ("ab", "piv", "Sbb", "spiv", "WT", "bi_row", "bi_col", "bi_val", "q_ptr", "q_col", "q_val", "zb", "zi",
           "pos", "cj")
 _N_ADDR = len(_TABLE)
 _SIZES = ("n", "n_q", "n_b", "n_i", "kl", "ku", "n_bi", "n_qe")
@@ -154,11 +154,11 @@ if ENABLED:  # compiled C callbacks; with EDT_NO_JIT=1 the solver uses ctypes ca
         piv = carray(i64_at(table[1]), (n_i,))
         Sbb = carray(f64_at(table[2]), (n_b, 3 * n_b - 2))
         spiv = carray(i64_at(table[3]), (n_b,))
-        W = carray(f64_at(table[4]), (n_i, n_b))
+        WT = carray(f64_at(table[4]), (n_b, n_i))
         bi_row = carray(i64_at(table[5]), (n_bi,))
         bi_col = carray(i64_at(table[6]), (n_bi,))
         bi_val = carray(f64_at(table[7]), (n_bi,))
-        q_row = carray(i64_at(table[8]), (n_qe,))
+        q_ptr = carray(i64_at(table[8]), (n_b + n_i + 1,))
         q_col = carray(i64_at(table[9]), (n_qe,))
         q_val = carray(f64_at(table[10]), (n_qe,))
         zb = carray(f64_at(table[11]), (n_b,))
@@ -167,8 +167,8 @@ if ENABLED:  # compiled C callbacks; with EDT_NO_JIT=1 the solver uses ctypes ca
         cj = carray(f64_at(table[14]), (1,))[0]
         xv = carray(f64_at(vector_data(x)), (n,))
         bv = carray(f64_at(vector_data(b)), (n,))
-        _newton_solve(bv, xv, cj, n_q, n_b, kl, ku, pos, ab, piv, Sbb, spiv, W, bi_row, bi_col, bi_val,
-                      q_row, q_col, q_val, zb, zi)
+        _newton_solve(bv, xv, cj, n_q, n_b, kl, ku, pos, ab, piv, Sbb, spiv, WT, bi_row, bi_col, bi_val,
+                      q_ptr, q_col, q_val, zb, zi)
         return 0
 
 
@@ -280,7 +280,7 @@ class IDASolver:
         for arr in self._workspace:
             if not arr.flags.c_contiguous:
                 raise ValueError("workspace arrays must be C-contiguous")
-        sizes = (self.n, nm.n_q, nm.n_b, nm.n_i, nm.kl, nm.ku, nm.bi_row.size, nm.q_row.size)
+        sizes = (self.n, nm.n_q, nm.n_b, nm.n_i, nm.kl, nm.ku, nm.bi_row.size, nm.q_col.size)
         self._table = np.array([a.ctypes.data for a in self._workspace] + list(sizes), dtype=np.int64)
         solver = C.cast(ls, C.POINTER(_vp))
         solver[0] = self._table.ctypes.data

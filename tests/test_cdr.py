@@ -189,7 +189,12 @@ def test_sample_messages_are_the_convert_messages_of_the_sample(tether_points, d
     t = 60.25
     sample = Sampler(sim.model, s)(y)
     lay, tether = sim.model.layout, sim.model.tether
-    w_L, w_L_dot = (float(tether.evaluate(np.array([sim.model.L]), y[part])[2, 0]) for part in (lay.q, lay.q_dot))
+    # w(L) as the node computes it (tip . q); the field evaluation at s = L (for the AMM a sum over the w
+    # modes) is the same number up to rounding, which bytes would not forgive
+    w_L, w_L_dot = (float(tether.tip_displacement(y[part])) for part in (lay.q, lay.q_dot))
+    for value, part in ((w_L, lay.q), (w_L_dot, lay.q_dot)):
+        from_fields = float(tether.evaluate(np.array([sim.model.L]), y[part])[2, 0])
+        assert from_fields == pytest.approx(value, rel=1e-12, abs=1e-12)
     expected = {
         "clock": C.clock(t),
         "pose_a": C.pose(t, sample.r_A_N, sample.quat_A),
@@ -198,7 +203,7 @@ def test_sample_messages_are_the_convert_messages_of_the_sample(tether_points, d
         "libration": C.named(t, ["alpha", "beta"], y[S.LIBRATION], y[S.LIBRATION_RATE]),
         "orbit": C.named(t, ["a", "e", "raan", "inc", "argp", "nu"], y[S.ORBIT]),
         "current": C.named(t, ["applied", "commanded"], [1.5, -0.5]),
-        "tip": C.named(t, ["w_L"], [w_L], [w_L_dot]),  # w(L) from the fields (AMM: a sum over the w modes)
+        "tip": C.named(t, ["w_L"], [w_L], [w_L_dot]),
     }
     for _ in range(2):  # refilling the same buffers gives the same bytes
         got = dict(zip(messages.keys, messages.serialize(t, y, 1.5, -0.5), strict=True))
