@@ -244,3 +244,51 @@ def total_energy(model, y: np.ndarray) -> dict:
     }
     parts["total"] = math.fsum(parts.values())
     return parts
+
+
+def energy_rate(model, t: float, y: np.ndarray, h: float = 1e-3) -> float:
+    """dE/dt (W) of :func:`total_energy` along the model's own flow at ``(t, y)``.
+
+    A central difference of E along ``y' = F(t, y)`` (``E(y ± h y')``), so it is
+    the rate of the semi-discrete system, not of a sampled trajectory. E is of order
+    1e10 J, so rounding limits this to about 1e-3 W.
+    """
+    yp = model.rhs(t, y)
+    return (total_energy(model, y + h * yp)["total"] - total_energy(model, y - h * yp)["total"]) / (2.0 * h)
+
+
+def momentum_defect(model, t: float, y: np.ndarray, h: float = 1e-3) -> dict:
+    """How far the discrete system is from conserving linear momentum, and the work that does.
+
+    ``defect = dP/dt - F_gravity`` (N, F_N components), with P = m_A v_A +
+    int rho v_T ds + m_B v_B (inertial velocities, the tether at the model's
+    quadrature points) and F_gravity the point-mass gravity on all three. For the
+    continuum it is zero: the end forces T(0, t) on A and -T(L, t) on B
+    balance the tether's own momentum equation. The discrete model applies the
+    *pointwise* end tensions, not the Galerkin-consistent reactions of the
+    constrained end coordinates, so a defect of the size of the discretisation
+    error remains. Everything moves at about the orbital speed, so the defect
+    does work ``defect . v_A`` on the system: with i = 0 and c = 0 this is the
+    whole of dE/dt (:func:`energy_rate`).
+
+    Returns
+    -------
+    dict
+        ``defect`` (3,) (N), ``power`` = defect . v_A (W) and ``v_A`` (3,) (m/s).
+    """
+    yp = model.rhs(t, y)
+    s, W = model.tether.s, model.tether.weights
+    cfg, mu, rho = model.config, model.mu, model.rho
+    mA, mB = cfg.body_a.mass, cfg.body_b.mass
+    ahead, behind, now = (snapshot(model, y + k * h * yp, s) for k in (1.0, -1.0, 0.0))
+
+    def rate(field):  # d/dt along the flow
+        return (getattr(ahead, field) - getattr(behind, field)) / (2.0 * h)
+
+    def gravity(r):
+        return -mu * r / np.linalg.norm(r, axis=0) ** 3
+
+    P_dot = mA * rate("v_A_N") + mB * rate("v_B_N") + rho * rate("V_T_N") @ W
+    F_g = mA * gravity(now.r_A_N) + mB * gravity(now.r_B_N) + rho * gravity(now.R_T_N) @ W
+    defect = P_dot - F_g
+    return {"defect": defect, "power": float(defect @ now.v_A_N), "v_A": now.v_A_N}
