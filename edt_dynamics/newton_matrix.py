@@ -238,8 +238,8 @@ def _border_and_band(reduced: sp.csr_matrix, n_q: int) -> tuple[np.ndarray, np.n
     """Tether coordinates in the border (dense rows or columns), and the band order of the rest."""
     pattern = (abs(reduced) + abs(reduced).T).tocsr()
     counts = np.diff(pattern.indptr)
-    typical = max(float(np.median(counts)), 1.0)
-    dense = counts > max(4.0 * typical, 16.0)
+    # dense: well above the typical coupling and over half the tether (FEM: the T(0) coordinates)
+    dense = counts > max(2.0 * float(np.median(counts)), 0.5 * n_q)
     interior = np.nonzero(~dense)[0]
     sub = pattern[interior][:, interior]
     order = interior[reverse_cuthill_mckee(sp.csr_matrix(sub), symmetric_mode=True)] if interior.size else interior
