@@ -18,9 +18,10 @@ band is worth having (the AMM's global modes), everything is border and
 this is a dense LU.
 
 At N_e = 32 (n = 410) the border has 27 unknowns and the band half-width
-is 11; one factorisation takes ~0.25 ms and one solve ~13 us called from
-Python (less from C), where SuperLU_MT's general sparse LU was the largest
-single cost of an MMS run.
+is 11; one factorisation takes ~0.11 ms and one solve ~15 us called from
+Python (less from C: the Python call passes 21 arguments). SuperLU_MT's
+general sparse LU, which this replaces, was the largest single cost of an
+MMS run.
 
 All routines are compiled; :class:`NewtonMatrix` holds the workspace that
 both the factorisation (after each Jacobian) and the solve (each Newton
