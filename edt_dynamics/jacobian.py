@@ -23,8 +23,9 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+from . import kernels as K
 from . import state as S
-from ._jit import jit
+from ._jit import ENABLED, jit
 
 
 def colour_columns(pattern: sp.csc_matrix) -> np.ndarray:
@@ -82,6 +83,35 @@ def _split_by(labels: np.ndarray, n: int) -> list[np.ndarray]:
     return [order[a:b] for a, b in zip(bounds[:-1], bounds[1:], strict=True)]  # np.split's views, less overhead
 
 
+def _flatten(groups: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """``(ptr, idx)``: group k is ``idx[ptr[k]:ptr[k + 1]]``."""
+    ptr = np.concatenate([[0], np.cumsum([g.size for g in groups])]).astype(np.int64)
+    return ptr, (np.concatenate(groups) if groups else np.zeros(0)).astype(np.int64)
+
+
+@jit
+def _difference(t, y, yp, r0, fb, ib, no_forcing, zero3, h, hp, g_ptr, g_idx, e_ptr, e_idx, rows, cols,
+                yp_cols, yp_ptr, yp_idx, Jy, Jyp, res, pert):
+    """The loop of :meth:`ColouredJacobian._evaluate` over colours and y' columns, with the packed residual."""
+    for c in range(g_ptr.size - 1):
+        pert[:] = y
+        for k in range(g_ptr[c], g_ptr[c + 1]):
+            j = g_idx[k]
+            pert[j] += h[j]
+        K.residual_packed(t, pert, yp, res, fb, ib, no_forcing, zero3, False)
+        for k in range(e_ptr[c], e_ptr[c + 1]):
+            e = e_idx[k]
+            Jy[e] = (res[rows[e]] - r0[rows[e]]) / h[cols[e]]
+    for m in range(yp_cols.size):
+        j = yp_cols[m]
+        pert[:] = yp
+        pert[j] += hp[j]
+        K.residual_packed(t, y, pert, res, fb, ib, no_forcing, zero3, False)
+        for k in range(yp_ptr[m], yp_ptr[m + 1]):
+            e = yp_idx[k]
+            Jyp[e] = (res[rows[e]] - r0[rows[e]]) / hp[j]
+
+
 class ColouredJacobian:
     """IDA ``jacfn`` for the model's residual, filling the CSC data of ``pattern``.
 
@@ -118,6 +148,12 @@ class ColouredJacobian:
         self._last_t = None
         self.n_evaluations = 0  # finite-difference Jacobian evaluations
         self._res = np.zeros(self.n)
+        self._pert = np.zeros(self.n)
+        # the same groups and entries as flat CSR-like arrays, for the compiled evaluation
+        self._g_ptr, self._g_idx = _flatten(self._groups)
+        self._e_ptr, self._e_idx = _flatten(self._entries)
+        cols = self._col_of_entry[self._yp_entries]
+        self._yp_ptr, self._yp_idx = _flatten([self._yp_entries[cols == j] for j in self.YP_COLUMNS])
 
     def _entry_lookup(self, matrix: sp.spmatrix | tuple) -> np.ndarray:
         """CSC data of ``matrix`` scattered onto the pattern's entries (must be a subset).
@@ -163,24 +199,38 @@ class ColouredJacobian:
         return 1e-7 * np.maximum(np.abs(v), 1e-4)
 
     def _evaluate(self, t: float, y: np.ndarray, yp: np.ndarray, r0: np.ndarray) -> None:
-        """Finite-difference dR/dy (coloured) and the y' columns of dR/dy'."""
+        """Finite-difference dR/dy (coloured) and the y' columns of dR/dy'.
+
+        When the model's residual is one compiled call (no forcing evaluated in
+        Python) the whole loop runs compiled (:func:`_difference`); the numbers
+        are the same either way.
+        """
+        h, hp = self._step(y), self._step(yp)
+        self._Jyp[:] = self._Jyp_const
+        fb, ib, forcing_in_python = self.model.packed()
+        if ENABLED and not forcing_in_python:
+            _difference(t, y, yp, r0, fb, ib, self.model._no_forcing, self.model._zero3, h, hp, self._g_ptr,
+                        self._g_idx, self._e_ptr, self._e_idx, self._row_of_entry, self._col_of_entry,
+                        self.YP_COLUMNS, self._yp_ptr, self._yp_idx, self._Jy, self._Jyp, self._res, self._pert)
+            self.model.n_rhs += self.n_colours + self.YP_COLUMNS.size
+        else:
+            self._evaluate_python(t, y, yp, r0, h, hp)
+        self.n_evaluations += 1
+        self._age = 0
+
+    def _evaluate_python(self, t, y, yp, r0, h, hp) -> None:
         res, rows, cols = self._res, self._row_of_entry, self._col_of_entry
-        h = self._step(y)
         for group, entries in zip(self._groups, self._entries, strict=True):
             y_pert = y.copy()
             y_pert[group] += h[group]
             self.model.residual(t, y_pert, yp, res)
             self._Jy[entries] = (res[rows[entries]] - r0[rows[entries]]) / h[cols[entries]]
-        self._Jyp[:] = self._Jyp_const
-        hp = self._step(yp)
-        for j in self.YP_COLUMNS:
+        for m, j in enumerate(self.YP_COLUMNS):
             yp_pert = yp.copy()
             yp_pert[j] += hp[j]
             self.model.residual(t, y, yp_pert, res)
-            entries = self._yp_entries[cols[self._yp_entries] == j]
+            entries = self._yp_idx[self._yp_ptr[m]:self._yp_ptr[m + 1]]
             self._Jyp[entries] = (res[rows[entries]] - r0[rows[entries]]) / hp[j]
-        self.n_evaluations += 1
-        self._age = 0
 
     def update(self, t, y, yp, res) -> None:
         """Re-evaluate the finite-difference parts if stale (IDA's setup call)."""

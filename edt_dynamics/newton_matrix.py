@@ -235,17 +235,36 @@ def solve(b, x, cj, n_q, n_b, kl, ku, pos, ab, piv, Sbb, spiv, WT, bi_row, bi_co
 
 
 # --------------------------------------------------------------------------- structure
-def _border_and_band(reduced: sp.csr_matrix, n_q: int) -> tuple[np.ndarray, np.ndarray]:
-    """Tether coordinates in the border (dense rows or columns), and the band order of the rest."""
-    pattern = (abs(reduced) + abs(reduced).T).tocsr()
-    counts = np.diff(pattern.indptr)
+def _border_and_band(rows: np.ndarray, cols: np.ndarray, n_q: int) -> tuple[np.ndarray, np.ndarray]:
+    """Tether coordinates in the border (dense rows or columns), and the band order of the rest.
+
+    ``rows``, ``cols`` are the tether-tether couplings (coordinates 0..n_q-1) of
+    the reduced system. The given order is kept where it is already banded
+    (the FEM's node-major coordinates); otherwise reverse Cuthill-McKee is
+    tried and kept if it narrows the band.
+    """
+    coupled = np.zeros((n_q, n_q), dtype=bool)  # symmetric pattern (n_q <= a few thousand)
+    coupled[rows, cols] = True
+    coupled |= coupled.T
+    r, c = np.nonzero(coupled)
+    counts = np.bincount(r, minlength=n_q)
     # dense: well above the typical coupling and over half the tether (FEM: the T(0) coordinates)
     dense = counts > max(2.0 * float(np.median(counts)), 0.5 * n_q)
     interior = np.nonzero(~dense)[0]
-    sub = pattern[interior][:, interior]
-    order = interior[reverse_cuthill_mckee(sp.csr_matrix(sub), symmetric_mode=True)] if interior.size else interior
-    border = np.nonzero(dense)[0]
-    return border, order
+    place = np.full(n_q, -1, dtype=np.int64)
+    place[interior] = np.arange(interior.size)
+    inner = ~dense[r] & ~dense[c]
+    ri, ci = place[r[inner]], place[c[inner]]
+    width = int(np.abs(ri - ci).max(initial=0))
+    order = interior
+    if width > max(16, interior.size // 4):
+        sub = sp.csr_matrix((np.ones(ri.size), (ri, ci)), shape=(interior.size, interior.size))
+        perm = reverse_cuthill_mckee(sub, symmetric_mode=True)
+        rank = np.empty_like(perm)
+        rank[perm] = np.arange(perm.size)
+        if int(np.abs(rank[ri] - rank[ci]).max(initial=0)) < width:
+            order = interior[perm]
+    return np.nonzero(dense)[0], order
 
 
 class NewtonMatrix:
@@ -276,8 +295,8 @@ class NewtonMatrix:
         red_row = np.where(rows < g, rows, rows - n_q)
         red_col = np.where(cols < g, cols, np.where(cols < g + n_q, cols, cols - n_q))
         m = g + n_q
-        reduced = sp.csr_matrix((np.ones(int(keep.sum())), (red_row[keep], red_col[keep])), shape=(m, m))
-        border_t, band_t = _border_and_band(reduced[g:, g:], n_q)
+        tt = keep & (red_row >= g) & (red_col >= g)
+        border_t, band_t = _border_and_band(red_row[tt] - g, red_col[tt] - g, n_q)
         self.n_b = g + border_t.size
         self.n_i = band_t.size
         # reduced position of every reduced index (globals first, then border coordinates, then band)

@@ -172,3 +172,42 @@ def test_ida_counts_steps_across_restarts():
     work = sim.integrator.work
     assert work.nrestarts == 2 and work.nsteps > first > 10
     assert work.nfev >= work.nsteps
+
+
+def test_border_and_band_reorders_a_scrambled_band_and_keeps_a_banded_order():
+    from edt_dynamics.newton_matrix import _border_and_band
+
+    n = 60
+    rows = np.concatenate([np.arange(n), np.arange(n - 1), np.arange(1, n), np.zeros(n, dtype=int)])
+    cols = np.concatenate([np.arange(n), np.arange(1, n), np.arange(n - 1), np.arange(n)])  # tridiagonal + a dense row
+    border, order = _border_and_band(rows, cols, n)
+    assert border.tolist() == [0]
+    np.testing.assert_array_equal(order, np.arange(1, n))  # already banded: kept
+    perm = np.random.default_rng(5).permutation(n)
+    border, order = _border_and_band(perm[rows], perm[cols], n)
+    assert border.tolist() == [perm[0]]
+    rank = np.empty(n, dtype=int)
+    rank[order] = np.arange(order.size)
+    inner = (rows != 0) & (cols != 0)
+    assert np.abs(rank[perm[rows[inner]]] - rank[perm[cols[inner]]]).max() <= 2  # RCM found the band again
+
+
+def test_compiled_and_python_finite_differences_give_the_same_jacobian():
+    cfg = mms_config(num_elements=3)
+    solution = fem_solution(cfg)
+    sim = Simulation(cfg, forcing=ManufacturedForcing(solution), y0=solution.initial_state)
+    sim.advance(0.5)
+    jac, model = sim.integrator.jacobian, sim.model
+    y = sim.y
+    yp = model.rhs(0.5, y)
+    r0 = np.zeros_like(y)
+    model.residual(0.5, y, yp, r0)
+    calls = model.n_rhs
+    jac._evaluate(0.5, y, yp, r0)
+    compiled = (jac._Jy.copy(), jac._Jyp.copy())
+    assert model.n_rhs - calls == jac.n_colours + jac.YP_COLUMNS.size
+    jac._Jy[:] = np.nan
+    jac._Jyp[jac._yp_entries] = np.nan
+    jac._evaluate_python(0.5, y, yp, r0, jac._step(y), jac._step(yp))
+    np.testing.assert_array_equal(jac._Jy, compiled[0])
+    np.testing.assert_array_equal(jac._Jyp, compiled[1])
