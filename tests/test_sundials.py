@@ -211,3 +211,29 @@ def test_compiled_and_python_finite_differences_give_the_same_jacobian():
     jac._evaluate_python(0.5, y, yp, r0, jac._step(y), jac._step(yp))
     np.testing.assert_array_equal(jac._Jy, compiled[0])
     np.testing.assert_array_equal(jac._Jyp, compiled[1])
+
+
+def test_an_error_in_a_python_callback_reaches_the_caller():
+    """IDA runs the callbacks from C: an exception there stops IDA and is raised from advance()."""
+
+    class Failing(ManufacturedForcing):
+        def __call__(self, t, model, y):
+            if t > 0.05:
+                raise FloatingPointError("forcing failed on purpose")
+            return super().__call__(t, model, y)
+
+    cfg = mms_config(num_elements=2)
+    solution = fem_solution(cfg)
+    sim = Simulation(cfg, forcing=Failing(solution), y0=solution.initial_state)
+    with pytest.raises(FloatingPointError, match="on purpose"):
+        sim.advance(1.0)
+
+
+def test_many_solvers_are_created_and_released():
+    """No crash when solvers that were never stepped are released, and the SUNDIALS objects are freed."""
+    for _ in range(20):
+        sim = Simulation(SimulationConfig().replace(discretization={"num_elements": 2}))
+        solver = sim.integrator._solver
+    solver.free()
+    solver.free()  # idempotent
+    assert solver.mem is None and solver.ctx is None
