@@ -37,7 +37,6 @@ from ._jit import ENABLED
 from .newton_matrix import solve as _newton_solve
 
 IDA_NORMAL, IDA_ONE_STEP = 1, 2
-IDA_TOO_MUCH_WORK = -1
 SUNLINEARSOLVER_DIRECT = 0
 SUNLINEARSOLVER_CUSTOM = 13  # SUNLinearSolver_ID enum value of a user solver (only reported)
 
@@ -104,8 +103,7 @@ class _Lib:
         self.IDASetUserData = d(ida, "IDASetUserData", C.c_int, _vp, _vp)
         self.IDASolve = d(ida, "IDASolve", C.c_int, _vp, _real, C.POINTER(_real), _vp, _vp, C.c_int)
         self.IDAGetReturnFlagName = d(ida, "IDAGetReturnFlagName", C.c_char_p, C.c_long)
-        for name in ("IDAGetNumSteps", "IDAGetNumResEvals", "IDAGetNumLinSolvSetups", "IDAGetNumJacEvals",
-                     "IDAGetNumNonlinSolvIters", "IDAGetNumErrTestFails"):
+        for name in ("IDAGetNumSteps", "IDAGetNumResEvals"):
             setattr(self, name, d(ida, name, C.c_int, _vp, C.POINTER(C.c_long)))
 
 
@@ -342,9 +340,6 @@ class IDASolver:
         """Start (again) from a consistent (t0, y0, y'0)."""
         self.y_view[:], self.yp_view[:] = y0, yp0
         _check(self.L.IDAReInit(self.mem, t0, self.yy, self.yp), "IDAReInit")
-
-    def set_max_num_steps(self, steps: int) -> None:
-        _check(self.L.IDASetMaxNumSteps(self.mem, int(steps)), "IDASetMaxNumSteps")
 
     def solve(self, tout: float, one_step: bool = False) -> tuple[int, float]:
         """Advance toward ``tout``; returns (IDA flag, time reached). y is in :attr:`y_view`."""
