@@ -243,4 +243,5 @@ class ColouredJacobian:
     def __call__(self, t, y, yp, res, cj, JJ) -> None:
         """IDA ``jacfn``: fill the CSC data ``JJ`` with ``dR/dy + cj dR/dy'``."""
         self.update(t, y, yp, res)
-        JJ[:] = self._Jy + cj * self._Jyp
+        with np.errstate(invalid="ignore", over="ignore"):  # a diverging run: the factorisation rejects it
+            JJ[:] = self._Jy + cj * self._Jyp

@@ -58,7 +58,7 @@ def band_lu(ab, kl, ku, piv):
     Returns
     -------
     int
-        0, or k + 1 if the pivot of column k is zero (singular matrix).
+        0, or k + 1 if the pivot of column k is zero or NaN (singular matrix).
     """
     n = ab.shape[0]
     width = kl + ku
@@ -70,7 +70,7 @@ def band_lu(ab, kl, ku, piv):
             if v > big:
                 p, big = i, v
         piv[k] = p
-        if big == 0.0:
+        if not big > 0.0:  # zero, or not finite (NaN in J): singular, IDA retries with a smaller step
             return k + 1
         right = min(k + width, n - 1)
         if p != k:

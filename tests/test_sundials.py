@@ -92,6 +92,9 @@ def test_band_lu_reports_a_singular_matrix():
     ab = np.zeros((3, 3))
     ab[:, 1] = [1.0, 0.0, 1.0]
     assert band_lu(ab, 1, 0, np.zeros(3, dtype=np.int64)) == 2
+    ab = np.zeros((3, 3))
+    ab[:, 1] = [1.0, np.nan, 1.0]  # a NaN pivot is singular too, not a silent NaN solution
+    assert band_lu(ab, 1, 0, np.zeros(3, dtype=np.int64)) == 2
 
 
 def _call_c_residual(address, table, t, y, yp):
