@@ -153,8 +153,9 @@ class IDAIntegrator(Integrator):
         self.work.wall_s += time.perf_counter() - start
 
     def _fail(self, flag: int, t_reached: float) -> None:
-        message = self._solver.last_message or self._solver.flag_name(flag)
-        raise IntegrationError(f"IDA failed at t = {t_reached:.9g} s: {message} ({self._solver.flag_name(flag)})")
+        name = self._solver.flag_name(flag)
+        message = f"{self._solver.last_message} ({name})" if self._solver.last_message else name
+        raise IntegrationError(f"IDA failed at t = {t_reached:.9g} s: {message}")
 
     def _step_within_budget(self, t: float) -> None:
         """Step by step up to t, checking the work budget after each step."""

@@ -345,6 +345,7 @@ class IDASolver:
         """Advance toward ``tout``; returns (IDA flag, time reached). y is in :attr:`y_view`."""
         tret = _real(0.0)
         self.error = None
+        self.last_message = ""  # a message from an earlier, recovered call must not describe this one
         flag = self.L.IDASolve(self.mem, tout, C.byref(tret), self.yy, self.yp, IDA_ONE_STEP if one_step else IDA_NORMAL)
         if self.error is not None:
             err, self.error = self.error, None
