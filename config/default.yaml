@@ -71,4 +71,16 @@ edt_sim:
       tether_force_on_orbit: true
       tether_torques: true
       gravity_gradient_torque: true
-      orbital_frame: paper
+      orbital_frame: osculating
+      end_coupling: consistent
+    health:
+      check_interval: 30.0
+      slack_warn: 0.0
+      slack_error: 0.5
+      body_rate_warn: 0.05
+      body_rate_error: 0.5
+      tension_error: 235.0
+      libration_warn_deg: 45.0
+      energy_warn: 1.0e-06
+      energy_error: 1.0e-05
+      policy: report

@@ -203,7 +203,7 @@ class Sampler:
         return Sample(*_sample(y, fr.C_EO, fr.C_EN, fr.r, *self._constants))
 
 
-def total_energy(model, y: np.ndarray) -> dict:
+def total_energy(model, y: np.ndarray, snap: Snapshot | None = None) -> dict:
     """Total mechanical energy and its parts (J).
 
     Kinetic (translation of A and B, rotation of A and B, tether), elastic
@@ -211,11 +211,11 @@ def total_energy(model, y: np.ndarray) -> dict:
     term ``-(mu / 2 r^3)(tr I - 3 r.I.r / r^2)`` for each body, whose torque
     is the first-order gravity-gradient torque of eqs. (3)-(4). The tether
     integrals use the model's quadrature points (exact for the FEM fields
-    with Gauss-5).
+    with Gauss-5). ``snap`` may pass :func:`snapshot` of ``y`` at those points.
     """
     cfg = model.config
     mu = model.mu
-    snap = snapshot(model, y, model.tether.s)
+    snap = snapshot(model, y, model.tether.s) if snap is None else snap
     W = model.tether.weights
     mA, mB = cfg.body_a.mass, cfg.body_b.mass
     IA, IB = np.array(cfg.body_a.inertia), np.array(cfg.body_b.inertia)

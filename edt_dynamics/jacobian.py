@@ -9,8 +9,10 @@ two parts are kept separately:
 - ``dR/dy`` by finite differences, one residual call per column colour
   (columns that share no row are perturbed together);
 - ``dR/dy'``: identity on the global and position rows, the mass matrix on
-  the tether rows, and five columns (alpha'', beta'', omega_A') by finite
-  differences of the (linear) dependence of the tether rows on them;
+  the tether rows, and the columns of :attr:`EDTModel.yp_columns`
+  (alpha'', beta'', omega_A'; with the consistent end coupling also the
+  tether accelerations near the ends and, for osculating kinematics, the
+  element rates) by finite differences of the (linear) dependence on them;
 
 and the pair is reused, with the new ``cj``, until it is ``refresh_every``
 calls old or IDA asks twice at the same time (a convergence failure). This
@@ -125,11 +127,10 @@ class ColouredJacobian:
         Re-evaluate the finite-difference parts after this many calls.
     """
 
-    #: y' columns on which the tether rows depend (besides the mass matrix)
-    YP_COLUMNS = np.array([S.ALPHA_DOT, S.BETA_DOT, *range(S.OMEGA_A.start, S.OMEGA_A.stop)])
-
     def __init__(self, model, pattern: sp.csc_matrix, refresh_every: int = 20):
         self.model = model
+        #: y' columns differenced in full (:attr:`EDTModel.yp_columns`): the rest of dR/dy' is constant
+        self.YP_COLUMNS = model.yp_columns
         self.pattern = sp.csc_matrix(pattern, dtype=float)
         self.pattern.sort_indices()
         self.refresh_every = refresh_every

@@ -161,7 +161,9 @@ def global_rates(y, T0, TL, r_L, r_L_dot, f_L_O, mu, mA, mB, IA, IB, pA_body, pB
     y : (N,) array
         State; only the 24 globals (layout of :mod:`edt_dynamics.state`) are read.
     T0, TL : tuples
-        End tensions T(0, t), T(L, t) (N).
+        End forces of the tether on A and (with the opposite sign) on B (N):
+        the pointwise tensions T(0, t), T(L, t) of the paper's coupling, or
+        the consistent reactions of :func:`end_reactions`.
     r_L, r_L_dot : float
         L + w(L, t) and its rate (m, m/s).
     f_L_O : (3,) array
@@ -174,6 +176,15 @@ def global_rates(y, T0, TL, r_L, r_L_dot, f_L_O, mu, mA, mB, IA, IB, pA_body, pB
         g_dot a (24,) array, the rest tuples.
     """
     l, h, r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN = frames_t(y[0:6], y[20:24], mu)
+    return rates_in_frames(y, l, h, r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, T0, TL, r_L, r_L_dot, f_L_O, mu,
+                           mA, mB, IA, IB, pA_body, pB_body, force_on_orbit, tether_torques, gravity_gradient,
+                           osculating_frame)
+
+
+@jit
+def rates_in_frames(y, l, h, r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, T0, TL, r_L, r_L_dot, f_L_O, mu, mA, mB,
+                    IA, IB, pA_body, pB_body, force_on_orbit, tether_torques, gravity_gradient, osculating_frame):
+    """:func:`global_rates` for frames already evaluated (``frames_t``'s outputs)."""
     r_A, a_D, wdA, wdB, C_EA, p_A, pA_dd, r_B, B_L, w_ON, wd_ON, w_EN = body_chain(
         r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, y[6:10], y[10:13], y[13:17], y[17:20], r_L, r_L_dot, T0, TL,
         mu, mA, mB, IA, IB, pA_body, pB_body, force_on_orbit, tether_torques, gravity_gradient,
@@ -189,6 +200,85 @@ def global_rates(y, T0, TL, r_L, r_L_dot, f_L_O, mu, mA, mB, IA, IB, pA_body, pB
     g[20], g[21] = y[22], y[23]
     g[22], g[23] = libration_accelerations(y[20:24], r_L, B_L)
     return g, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, r_A, a_D, C_EA, p_A, B_L
+
+
+@jit
+def osculating_rates_from_element_rates(elements, element_rates, h, r, C_EO, w_ON, wd_ON, w_EO, mu):
+    """The disturbance terms of F_O's rates (NOTES.md item 6, docs/model/end-coupling.md) from the elements' rates.
+
+    ``omega_ON += lambda o3`` with ``lambda = r a_D2 / h = I' cos u + Omega' sin I sin u``
+    (u = omega + nu) and ``omega_ON' += (h' / r^2) o2`` with ``h' = r a_D1``
+    from ``h = sqrt(mu a (1 - e^2))``. Both are Gauss's equations (7)-(10)
+    read backwards, so they hold exactly wherever the element rates are the
+    solution's; the residual form gets them from ``y'`` instead of from the
+    end force, which with the consistent coupling depends on the tether
+    loads that these rates enter. The derivative of ``lambda`` is left out
+    (it needs the elements' second derivatives).
+
+    Returns
+    -------
+    tuple
+        ``(omega_ON, omega_dot_ON, omega_EN)`` (rad/s, rad/s^2, rad/s), F_E tuples.
+    """
+    a, e, inc, u = elements[0], elements[1], elements[3], elements[4] + elements[5]
+    h_dot = mu / (2.0 * h) * (element_rates[0] * (1.0 - e * e) - 2.0 * a * e * element_rates[1])
+    lam = element_rates[3] * math.cos(u) + element_rates[2] * math.sin(inc) * math.sin(u)
+    w_ON = V.add(w_ON, V.scale(lam, V.col(C_EO, 2)))
+    wd_ON = V.add(wd_ON, V.scale(h_dot / (r * r), V.col(C_EO, 1)))
+    return w_ON, wd_ON, V.add(w_ON, w_EO)
+
+
+@jit
+def end_reactions(g, yp, n_q, end_phi, end_dphi, end_mass, end_gamma, rho, mA, force_on_orbit):
+    """Consistent end reactions of the discretised tether (docs/model/end-coupling.md, eqs. C4-C6).
+
+    The weak form of eq. (17) tested with a function phi that is 1 at one
+    end and 0 at the other leaves the boundary term of the integration by
+    parts: the end force. With the test rows' residual
+    ``G_k(phi) = int phi r_k'' ds - int f_k phi ds + (1/rho) int T_k phi' ds``
+    (``f`` without the uniform term T(0)/m_A of r_A''), the force of the
+    tether on A is ``R0 = -rho [G(phi_0) + gamma_0 a_D]`` and the force it
+    takes from B is ``RL = rho [G(phi_L) + gamma_L a_D]`` with
+    ``a_D = R0 / m_A`` (so ``R0 (1 + rho gamma_0 / m_A) = -rho G(phi_0)``).
+
+    Parameters
+    ----------
+    g : (6 P,) array
+        Weighted integrand of :func:`pointwise_loads` computed with ``uniform = p_A''``.
+    yp : (N,) array
+        State derivative; its tether accelerations q'' are read.
+    end_phi, end_dphi : (2, 3, P) arrays
+        Test functions of the two ends by component at the quadrature points (-, 1/m).
+    end_mass : (2, 3, n_q) array
+        ``int phi psi_j ds`` for every coordinate's component field (m).
+    end_gamma : (2, 3) array
+        ``int phi ds`` (m).
+
+    Returns
+    -------
+    R0, RL, a_D : tuples
+        F_E components (N, N, m/s^2).
+    """
+    P = end_phi.shape[2]
+    G = np.empty(6)
+    for e in range(2):
+        for k in range(3):
+            acc = 0.0
+            for j in range(n_q):
+                acc += end_mass[e, k, j] * yp[24 + n_q + j]
+            for p in range(P):
+                acc -= end_phi[e, k, p] * g[k * P + p] + end_dphi[e, k, p] * g[(3 + k) * P + p]
+            G[3 * e + k] = acc
+    if force_on_orbit:
+        R0 = (-rho * G[0] / (1.0 + rho * end_gamma[0, 0] / mA), -rho * G[1] / (1.0 + rho * end_gamma[0, 1] / mA),
+              -rho * G[2] / (1.0 + rho * end_gamma[0, 2] / mA))
+        a_D = V.div(R0, mA)
+    else:
+        R0 = (-rho * G[0], -rho * G[1], -rho * G[2])
+        a_D = ZERO3
+    RL = (rho * (G[3] + end_gamma[1, 0] * a_D[0]), rho * (G[4] + end_gamma[1, 1] * a_D[1]),
+          rho * (G[5] + end_gamma[1, 2] * a_D[2]))
+    return R0, RL, a_D
 
 
 @jit
@@ -479,8 +569,8 @@ def harmonic_forcing(t, harmonics, Sv, Ss, Sss, Sv_end, Ss_end, s, y, prm, dip):
 
 @jit
 def _model(t, y, yp, use_yp, disc, prm, dip, f_T_O, f_L_O, has_forcing):
-    """What :func:`equations` and :func:`residual` share: ``(g_dot, weighted integrand, B_L3, T(L))``."""
-    n_q, ends, tip, tip_row, b_ptr, b_idx, b_val, bt_ptr, bt_idx, bt_val, s, weights, _, _ = disc
+    """What :func:`equations` and :func:`residual` share (paper coupling): ``(g_dot, weighted integrand, B_L3, T(L))``."""
+    n_q, ends, tip, tip_row, b_ptr, b_idx, b_val, bt_ptr, bt_idx, bt_val, s, weights = disc[:12]
     L, EA, c, rho, slack, mu, mA, mB, IA, IB, pA, pB, force_on_orbit, tether_torques, gravity_gradient, osc = prm
     mu_M, u_ECEF, rot_rate, greenwich, current = dip
     slope0, slopeL, rate0, rateL, w_L, w_L_dot = end_fields(ends, tip, y, n_q)
@@ -501,6 +591,48 @@ def _model(t, y, yp, use_yp, disc, prm, dip, f_T_O, f_L_O, has_forcing):
 
 
 @jit
+def _model_consistent(t, y, yp, disc, prm, dip, f_T_O, f_L_O, has_forcing):
+    """The residual form's model with the consistent end coupling (docs/model/end-coupling.md).
+
+    The end forces are the reactions of :func:`end_reactions`, which contain
+    the tether accelerations, so everything is evaluated from ``(y, y')``:
+    alpha'', beta'', omega_A' and q'' come from ``y'``, and so do the
+    osculating frame terms (:func:`osculating_rates_from_element_rates`).
+    The integrand is built without the uniform term T(0)/m_A, which
+    :func:`residual` adds to the tether rows once the reaction is known.
+
+    Returns
+    -------
+    tuple
+        ``(g_dot, weighted integrand, B_L3, RL, a_D)``.
+    """
+    n_q, ends, tip, tip_row, b_ptr, b_idx, b_val, bt_ptr, bt_idx, bt_val, s, weights = disc[:12]
+    end_phi, end_dphi, end_mass, end_gamma = disc[14], disc[15], disc[16], disc[17]
+    L, EA, c, rho, slack, mu, mA, mB, IA, IB, pA, pB, force_on_orbit, tether_torques, gravity_gradient, osc = prm
+    mu_M, u_ECEF, rot_rate, greenwich, current = dip
+    w_L, w_L_dot = _dense_row(tip, y, n_q)
+    l, h, r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN = frames_t(y[0:6], y[20:24], mu)
+    if osc:
+        w_ON, wd_ON, w_EN = osculating_rates_from_element_rates(y[0:6], yp[0:6], h, r, C_EO, w_ON, wd_ON, w_EO, mu)
+    wd_EN = omega_dot_EN_t(wd_ON, w_ON, w_EO, y[20:24], yp[22], yp[23])
+    pA_body = V.vec(pA)
+    C_EA = V.mm(C_EN, quat_to_dcm_t((y[6], y[7], y[8], y[9])))
+    p_A = V.mv(C_EA, pA_body)
+    pA_dd = attachment_acceleration(C_EA, (yp[10], yp[11], yp[12]), (y[10], y[11], y[12]), pA_body)
+    r_A = V.scale(r, V.col(C_EO, 2))
+    k_lorentz = current / rho if mu_M != 0.0 else 0.0
+    u_E = V.mv(C_EN, dipole_axis_N(u_ECEF, rot_rate, greenwich, t))
+    g = pointwise_loads(y, n_q, (b_ptr, b_idx, b_val), s, weights, r_A, p_A, pA_dd, w_EN, wd_EN,
+                        u_E, mu_M, k_lorentz, EA, c, rho, mu, C_EO, f_T_O, has_forcing, slack)
+    R0, RL, a_D = end_reactions(g, yp, n_q, end_phi, end_dphi, end_mass, end_gamma, rho, mA, force_on_orbit)
+    g_dot, _, _, _, _, _, _, _, _, _, _, B_L = rates_in_frames(
+        y, l, h, r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, R0, RL, L + w_L, w_L_dot, f_L_O, mu, mA, mB, V.vec(IA),
+        V.vec(IB), pA_body, V.vec(pB), force_on_orbit, tether_torques, gravity_gradient, False,
+    )
+    return g_dot, g, B_L[2], RL, a_D
+
+
+@jit
 def equations(t, y, yp, use_yp, disc, prm, dip, f_T_O, f_L_O, has_forcing):
     """The whole model at one instant: derivatives of the globals and the tether rows' load.
 
@@ -515,7 +647,10 @@ def equations(t, y, yp, use_yp, disc, prm, dip, f_T_O, f_L_O, has_forcing):
     disc : tuple
         Discretisation arrays ``(n_q, ends (6, n_q), tip (n_q,), tip_row,
         basis CSR (indptr, indices, data), test CSR (basis^T for the FEM), s (P,),
-        weights (P,), end_test (n_q, 3), tip_scale)``.
+        weights (P,), end_test (n_q, 3), tip_scale, end_phi (2, 3, P), end_dphi (2, 3, P),
+        end_mass (2, 3, n_q), end_gamma (2, 3), gamma (n_q, 3), consistent)``
+        (:meth:`TetherDiscretisation.kernel_arrays`; the last six are the
+        consistent end coupling's, which only :func:`residual` uses).
     prm : tuple
         ``(L, EA, c, rho, slack, mu, mA, mB, IA, IB, pA, pB, force_on_orbit,
         tether_torques, gravity_gradient, osculating_frame)``.
@@ -531,7 +666,7 @@ def equations(t, y, yp, use_yp, disc, prm, dip, f_T_O, f_L_O, has_forcing):
         Right-hand side of the tether rows, the tip row holding B_L3 (eq. 38).
     """
     g_dot, g, B_L3, T_L = _model(t, y, yp, use_yp, disc, prm, dip, f_T_O, f_L_O, has_forcing)
-    return g_dot, tether_load(disc, g, B_L3, T_L, prm[3])
+    return g_dot, tether_load(disc, g, B_L3, T_L, prm[3])  # the paper's chain (see EDTModel.rhs)
 
 
 @jit
@@ -556,10 +691,24 @@ def tether_load(disc, g, B_L3, T_L, rho):
 
 @jit
 def residual(t, y, yp, res, disc, mass, prm, dip, f_T_O, f_L_O, has_forcing):
-    """Residual form ``0 = R(t, y, y')`` written into ``res``; ``mass`` is the CSR triple of M."""
-    g_dot, g, B_L3, T_L = _model(t, y, yp, True, disc, prm, dip, f_T_O, f_L_O, has_forcing)
-    load = tether_load(disc, g, B_L3, T_L, prm[3])
-    n_q = disc[0]
+    """Residual form ``0 = R(t, y, y')`` written into ``res``; ``mass`` is the CSR triple of M.
+
+    ``disc[19]`` selects the end coupling: the paper's pointwise tensions
+    (:func:`_model`) or the consistent reactions (:func:`_model_consistent`),
+    whose uniform term ``-a_D int N_i ds`` (``gamma = disc[18]``) is added
+    to the tether rows here.
+    """
+    n_q, tip_row = disc[0], disc[3]
+    if disc[19]:
+        g_dot, g, B_L3, T_L, a_D = _model_consistent(t, y, yp, disc, prm, dip, f_T_O, f_L_O, has_forcing)
+        load = tether_load(disc, g, B_L3, T_L, prm[3])
+        gamma = disc[18]
+        for i in range(n_q):
+            if i != tip_row:
+                load[i] -= gamma[i, 0] * a_D[0] + gamma[i, 1] * a_D[1] + gamma[i, 2] * a_D[2]
+    else:
+        g_dot, g, B_L3, T_L = _model(t, y, yp, True, disc, prm, dip, f_T_O, f_L_O, has_forcing)
+        load = tether_load(disc, g, B_L3, T_L, prm[3])
     m_ptr, m_idx, m_val = mass
     for i in range(24):
         res[i] = yp[i] - g_dot[i]
@@ -576,14 +725,14 @@ def residual(t, y, yp, res, disc, mass, prm, dip, f_T_O, f_L_O, has_forcing):
 # :func:`residual` and :func:`equations` (free at run time) and hand to the same compiled code.
 
 # int32 header: scalars and flags
-_N_Q, _TIP_ROW, _SLACK, _ON_ORBIT, _TORQUES, _GG, _OSC, _HARMONICS = range(8)
+_N_Q, _TIP_ROW, _SLACK, _ON_ORBIT, _TORQUES, _GG, _OSC, _HARMONICS, _CONSISTENT = range(9)
 #: int segments ``(start, length)`` in the header from here: b_ptr, b_idx, bt_ptr, bt_idx, m_ptr, m_idx
-_ISEG = 8
+_ISEG = 9
 _INT_SEGMENTS = 6
 #: float segments from here: b_val, bt_val, m_val, s, weights, ends, tip, end_test, IA, IB, pA, pB,
-#: u_ECEF, harmonics, Sv, Ss, Sss, Sv_end, Ss_end
+#: u_ECEF, harmonics, Sv, Ss, Sss, Sv_end, Ss_end, end_phi, end_dphi, end_mass, end_gamma, gamma
 _FSEG = _ISEG + 2 * _INT_SEGMENTS
-_FLOAT_SEGMENTS = 19
+_FLOAT_SEGMENTS = 24
 _HEADER = _FSEG + 2 * _FLOAT_SEGMENTS
 # float64 scalars
 _L, _EA, _C, _RHO, _MU, _MA, _MB, _TIP_SCALE, _MU_M, _ROT_RATE, _GREENWICH, _CURRENT = range(12)
@@ -609,7 +758,8 @@ def pack_model(disc: tuple, mass: tuple, prm: tuple, dip: tuple, forcing: tuple 
     fb : float64 array
     ib : int32 array
     """
-    n_q, ends, tip, tip_row, b_ptr, b_idx, b_val, bt_ptr, bt_idx, bt_val, s, weights, end_test, tip_scale = disc
+    (n_q, ends, tip, tip_row, b_ptr, b_idx, b_val, bt_ptr, bt_idx, bt_val, s, weights, end_test, tip_scale,
+     end_phi, end_dphi, end_mass, end_gamma, gamma, consistent) = disc
     m_ptr, m_idx, m_val = mass
     L, EA, c, rho, slack, mu, mA, mB, IA, IB, pA, pB, on_orbit, torques, gg, osc = prm
     mu_M, u_ECEF, rot_rate, greenwich, current = dip
@@ -619,11 +769,12 @@ def pack_model(disc: tuple, mass: tuple, prm: tuple, dip: tuple, forcing: tuple 
         P = s.size
         forcing = (np.zeros((5, 3)), np.zeros((3, P)), np.zeros((3, P)), np.zeros((3, P)), np.zeros((3, 2)),
                    np.zeros((3, 2)))
-    floats = [b_val, bt_val, m_val, s, weights, ends, tip, end_test, IA, IB, pA, pB, u_ECEF, *forcing]
+    floats = [b_val, bt_val, m_val, s, weights, ends, tip, end_test, IA, IB, pA, pB, u_ECEF, *forcing,
+              end_phi, end_dphi, end_mass, end_gamma, gamma]
     assert len(ints) == _INT_SEGMENTS and len(floats) == _FLOAT_SEGMENTS
     header = np.zeros(_HEADER, dtype=np.int64)
-    header[[_N_Q, _TIP_ROW, _SLACK, _ON_ORBIT, _TORQUES, _GG, _OSC, _HARMONICS]] = (
-        n_q, tip_row, slack, on_orbit, torques, gg, osc, has_harmonics)
+    header[[_N_Q, _TIP_ROW, _SLACK, _ON_ORBIT, _TORQUES, _GG, _OSC, _HARMONICS, _CONSISTENT]] = (
+        n_q, tip_row, slack, on_orbit, torques, gg, osc, has_harmonics, consistent)
     start = _HEADER
     for k, a in enumerate(ints):
         header[_ISEG + 2 * k], header[_ISEG + 2 * k + 1] = start, a.size
@@ -659,7 +810,10 @@ def unpack_model(fb, ib):
     P = _fseg(fb, ib, 3).size
     disc = (n_q, _fseg(fb, ib, 5).reshape((6, n_q)), _fseg(fb, ib, 6), np.int64(ib[_TIP_ROW]),
             _iseg(ib, 0), _iseg(ib, 1), _fseg(fb, ib, 0), _iseg(ib, 2), _iseg(ib, 3), _fseg(fb, ib, 1),
-            _fseg(fb, ib, 3), _fseg(fb, ib, 4), _fseg(fb, ib, 7).reshape((n_q, 3)), fb[_TIP_SCALE])
+            _fseg(fb, ib, 3), _fseg(fb, ib, 4), _fseg(fb, ib, 7).reshape((n_q, 3)), fb[_TIP_SCALE],
+            _fseg(fb, ib, 19).reshape((2, 3, P)), _fseg(fb, ib, 20).reshape((2, 3, P)),
+            _fseg(fb, ib, 21).reshape((2, 3, n_q)), _fseg(fb, ib, 22).reshape((2, 3)),
+            _fseg(fb, ib, 23).reshape((n_q, 3)), ib[_CONSISTENT] != 0)
     mass = (_iseg(ib, 4), _iseg(ib, 5), _fseg(fb, ib, 2))
     prm = (fb[_L], fb[_EA], fb[_C], fb[_RHO], ib[_SLACK] != 0, fb[_MU], fb[_MA], fb[_MB], _fseg(fb, ib, 8),
            _fseg(fb, ib, 9), _fseg(fb, ib, 10), _fseg(fb, ib, 11), ib[_ON_ORBIT] != 0, ib[_TORQUES] != 0,

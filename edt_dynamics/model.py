@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 
 from . import kernels as K
 from . import state as S
@@ -124,12 +125,14 @@ class EDTModel:
         self.s_quad = self.tether.s
         self._no_forcing = np.zeros((3, 1))
         self._zero3 = np.zeros(3)
-        self._disc, self._mass = self.tether.kernel_arrays()
+        self.consistent = self.opts.end_coupling == "consistent"
+        self._disc, self._mass = self.tether.kernel_arrays(self.consistent)
         self._prm = (self.L, self.EA, self.c, self.rho, tp.slack) + self._body_args
         self._dip = (self.dipole.mu_M, self.dipole.u_ECEF, self.dipole.rotation_rate,
                      self.dipole.greenwich_angle, self._current)
         self.n_rhs = 0  # work counter: right-hand-side / residual evaluations
         self._packed = None  # (fb, ib, forcing in Python): see _pack
+        self._yp_lu = None  # LU of dR/dy' kept by _solve_residual
 
     @property
     def forcing(self):
@@ -185,7 +188,15 @@ class EDTModel:
         return f_T, f_L, True
 
     def rhs(self, t: float, y: np.ndarray) -> np.ndarray:
-        """Explicit form ``y' = F(t, y)``."""
+        """Explicit form ``y' = F(t, y)``.
+
+        The paper's coupling evaluates its explicit chain (module
+        docstring). With the consistent coupling the end forces contain the
+        tether accelerations, so ``y'`` solves the residual form instead
+        (:meth:`_solve_residual`).
+        """
+        if self.consistent:
+            return self._solve_residual(t, y)
         fb, ib, python_forcing = self._packed or self._pack()
         if python_forcing:
             g_dot, load = K.equations_packed(t, y, fb, ib, *self._forcing(t, y))
@@ -197,6 +208,80 @@ class EDTModel:
         out[self.layout.q] = y[self.layout.q_dot]
         out[self.layout.q_dot] = self.tether.solve_mass(load)
         return out
+
+    @property
+    def yp_columns(self) -> np.ndarray:
+        """Entries of ``y'`` whose columns of dR/dy' are more than the identity and the mass matrix.
+
+        The tether rows read alpha'', beta'' and omega_A' from ``y'``. With the
+        consistent coupling the end reactions add the tether accelerations in
+        the support of the end test functions (all rows: through a_D and the
+        chain) and, with ``orbital_frame: osculating``, the element rates.
+        """
+        cols = [S.ALPHA_DOT, S.BETA_DOT, *range(S.OMEGA_A.start, S.OMEGA_A.stop)]
+        if self.consistent:
+            if self.opts.orbital_frame == "osculating":
+                cols += list(range(S.ORBIT.start, S.ORBIT.stop))
+            ends = np.union1d(self.tether.end_support(0), self.tether.end_support(1))
+            cols += (self.layout.q_dot.start + ends).tolist()
+        return np.array(sorted(set(cols)), dtype=np.int64)
+
+    def _solve_residual(self, t: float, y: np.ndarray) -> np.ndarray:
+        """``y'`` with ``R(t, y, y') = 0`` by Newton's method on y' alone (the explicit form of the residual form).
+
+        R is affine in y' up to the tiny quadratic frame terms of the
+        osculating kinematics. dR/dy' is the identity and the mass matrix
+        outside :attr:`yp_columns`, which are differenced; its LU is kept
+        and reused while Newton converges with it (it changes slowly with y),
+        so a restart of the integrator costs a few residuals and solves.
+        """
+        y = np.asarray(y, dtype=float)
+        for fresh in (False, True):
+            if fresh or self._yp_lu is None:
+                self._yp_lu = spla.splu(self._yp_matrix(t, y))
+            yp, converged = self._newton_yp(t, y, self._yp_lu)
+            if converged:
+                return yp
+        return yp
+
+    def _newton_yp(self, t: float, y: np.ndarray, lu, iterations: int = 8) -> tuple[np.ndarray, bool]:
+        """Newton iterations for y' from zero with a fixed LU of dR/dy'; converged when the step is at rounding."""
+        res = np.empty(y.size)
+        yp = np.zeros(y.size)
+        for _ in range(iterations):
+            self.residual(t, y, yp, res)
+            delta = lu.solve(-res)
+            yp += delta
+            if np.all(np.abs(delta) <= 1e-13 * np.abs(yp) + 1e-300):
+                return yp, True
+        self.residual(t, y, yp, res)
+        scale = np.abs(self.tether.mass_times(yp[self.layout.q_dot])).max()
+        return yp, bool(np.abs(res).max() <= 1e-13 * max(scale, 1e-300))
+
+    def _yp_matrix(self, t: float, y: np.ndarray) -> sp.csc_matrix:
+        """dR/dy' at (t, y, 0): identity and mass matrix, with :attr:`yp_columns` by finite differences."""
+        n, lay = self.layout.size, self.layout
+        cols = self.yp_columns
+        n_eye = S.N_GLOBAL + lay.n_q
+        mass = sp.coo_matrix(self.tether.mass)
+        base_r = np.concatenate([np.arange(n_eye), n_eye + mass.row])
+        base_c = np.concatenate([np.arange(n_eye), n_eye + mass.col])
+        base_v = np.concatenate([np.ones(n_eye), mass.data])
+        keep = ~np.isin(base_c, cols)
+        rows, cols_, vals = [base_r[keep]], [base_c[keep]], [base_v[keep]]
+        yp, res, res_j = np.zeros(n), np.empty(n), np.empty(n)
+        self.residual(t, y, yp, res)
+        for j in cols:
+            step = 1e-6
+            yp[j] = step
+            self.residual(t, y, yp, res_j)
+            yp[j] = 0.0
+            d = (res_j - res) / step
+            nz = np.nonzero(d)[0]
+            rows.append(nz)
+            cols_.append(np.full(nz.size, j))
+            vals.append(d[nz])
+        return sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols_))), shape=(n, n))
 
     def residual(self, t: float, y: np.ndarray, yp: np.ndarray, res: np.ndarray) -> None:
         """Implicit form ``0 = R(t, y, y')``, written into ``res`` (IDA's convention).
@@ -228,6 +313,11 @@ class EDTModel:
         q0, qd0 = self.layout.q.start, self.layout.q_dot.start
         ends = np.nonzero(np.any(disc.end_slopes != 0, axis=(0, 1)) | (disc.tip != 0))[0]
         start = np.nonzero(np.any(disc.end_slopes[0] != 0, axis=0))[0]
+        tip_cols = np.nonzero(np.any(disc.end_slopes[1] != 0, axis=0))[0]
+        if self.consistent:  # the end reactions: fields and accelerations near each end
+            start = np.union1d(start, disc.end_support(0))
+            tip_cols = np.union1d(tip_cols, disc.end_support(1))
+            ends = np.union1d(ends, np.union1d(start, tip_cols))
         # pairs of coordinates whose basis functions (any field) are both non-zero at a quadrature
         # point: ``A^T A`` for the (P, n_q) pattern A of the six fields; plus the mass matrix
         basis = sp.csr_matrix(disc.basis)
@@ -243,7 +333,6 @@ class EDTModel:
         global_rows = np.append(g, qd0 + disc.tip_row)
         global_cols = np.concatenate([g, q0 + ends, qd0 + ends])
         at_end = np.nonzero(np.any(disc.end_test != 0, axis=1))[0]  # boundary term T(L) (AMM)
-        tip_cols = np.nonzero(np.any(disc.end_slopes[1] != 0, axis=0))[0]
         blocks = [  # (rows, cols) of dense blocks
             (global_rows, global_cols),
             (tether_rows, np.concatenate([g, q0 + start, qd0 + start])),

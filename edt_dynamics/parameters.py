@@ -325,10 +325,51 @@ class ModelParameters(Validated):
         True, doc="First-order gravity-gradient torques on A and B, eqs. (3)-(4)"
     )
     orbital_frame: str = param(
-        "paper", choices=("paper", "osculating"),
-        doc="paper: Keplerian rates of F_O, eqs. (5)-(6); osculating: add the disturbance terms "
-        "of NOTES.md item 6 (except the derivative of the o3 rate)",
+        "osculating", choices=("osculating", "paper"),
+        doc="osculating: F_O's rates with the disturbance terms r a_D2 / h about o3 and a_D1 / r in the rate, "
+        "from the element rates (docs/model/end-coupling.md; the derivative of the o3 rate is left out); "
+        "paper: the Keplerian rates of eqs. (5)-(6), which leak energy under the tether force",
     )
+    end_coupling: str = param(
+        "consistent", choices=("consistent", "paper"),
+        doc="Forces between tether and end bodies. consistent: the reactions of the discretised tether's "
+        "constrained end rows, which conserve momentum and energy (docs/model/end-coupling.md); "
+        "paper: the pointwise tensions T(0, t), T(L, t) of eqs. (1)-(4), (16)",
+    )
+
+
+@dataclass(frozen=True)
+class HealthParameters(Validated):
+    """When a run is said to leave physics (:mod:`edt_dynamics.health`, docs/model/health.md).
+
+    Each check has a warning and an error threshold; ``policy`` says what an
+    error does. A slack stretch or a brief large rate can be physics (a
+    current pulse, a release): warnings report them, errors mean the run is
+    not to be trusted.
+    """
+
+    check_interval: float = param(30.0, gt=0.0, le=3600.0, units="s",
+                                  doc="Sim time between health checks (also the step of the energy-balance integral)")
+    slack_warn: float = param(0.0, ge=0.0, le=1.0, doc="Warn when more than this fraction of the tether is slack")
+    slack_error: float = param(0.5, ge=0.0, le=1.0, doc="Error when more than this fraction of the tether is slack")
+    body_rate_warn: float = param(0.05, gt=0.0, units="rad/s", doc="Warn when |omega_A| or |omega_B| exceeds this")
+    body_rate_error: float = param(0.5, gt=0.0, units="rad/s", doc="Error when |omega_A| or |omega_B| exceeds this")
+    tension_error: float = param(
+        235.0, gt=0.0, units="N",
+        doc="Error when the tension exceeds this (default: the breaking load of a 1 mm aluminium wire, ~300 MPa)")
+    libration_warn_deg: float = param(45.0, gt=0.0, le=90.0, units="deg", doc="Warn when |alpha| or |beta| exceeds this")
+    energy_warn: float = param(
+        1e-6, gt=0.0, doc="Warn when |E - E0 - W| exceeds this fraction of |E0| (W: work of the current minus the "
+        "damping loss since the start)")
+    energy_error: float = param(1e-5, gt=0.0, doc="Error when |E - E0 - W| exceeds this fraction of |E0|")
+    policy: str = param("report", choices=("report", "stop"),
+                        doc="report: warn and go on; stop: an error ends the run with an IntegrationError")
+
+    def _check_consistency(self) -> None:
+        for low, high in (("slack_warn", "slack_error"), ("body_rate_warn", "body_rate_error"),
+                          ("energy_warn", "energy_error")):
+            if getattr(self, low) > getattr(self, high):
+                raise ParameterError(low, f" = {getattr(self, low)} exceeds {high} = {getattr(self, high)}")
 
 
 @dataclass(frozen=True)
@@ -348,10 +389,11 @@ class SimulationConfig:
     integrator: IntegratorParameters = field(default_factory=IntegratorParameters)
     scenario: ScenarioParameters = field(default_factory=ScenarioParameters)
     model: ModelParameters = field(default_factory=ModelParameters)
+    health: HealthParameters = field(default_factory=HealthParameters)
 
     SECTIONS: ClassVar[tuple[str, ...]] = (
         "tether", "body_a", "body_b", "orbit", "environment",
-        "discretization", "integrator", "scenario", "model",
+        "discretization", "integrator", "scenario", "model", "health",
     )
 
     def replace(self, **sections: dict) -> SimulationConfig:

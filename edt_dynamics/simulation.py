@@ -9,6 +9,11 @@ This is the API the ROS node and the command-line tools use::
 
 The current is an input held piecewise constant: changing it restarts the
 integrator at the current time (a discontinuity in the right-hand side).
+
+Every ``health.check_interval`` s of sim time the run's physical health is
+checked (:mod:`edt_dynamics.health`): ``sim.health.last`` is the latest
+status and ``sim.health.summary()`` the run's worst; with
+``health.policy: stop`` an error raises :class:`~edt_dynamics.health.PhysicsError`.
 """
 
 from __future__ import annotations
@@ -18,6 +23,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from .health import HealthMonitor
 from .initial import initial_state
 from .integrate import Trajectory, make_integrator
 from .model import EDTModel
@@ -55,6 +61,9 @@ class Simulation:
         if self.y.shape != (self.model.layout.size,):
             raise ValueError(f"y0 has shape {self.y.shape}, expected ({self.model.layout.size},)")
         self.integrator.restart(self.t, self.y)
+        self.health = HealthMonitor(self.model, config.health)
+        self.health.start(self.t, self.y)
+        self._next_check = self.t + config.health.check_interval
 
     @property
     def current(self) -> float:
@@ -66,12 +75,25 @@ class Simulation:
         if not math.isfinite(amperes):
             raise ParameterError("current", f" = {amperes!r} must be finite")
         if amperes != self.model.current:
+            previous = self.model.current
             self.model.current = float(amperes)
+            self.health.current_changed(self.t, self.y, previous)
             self.integrator.restart(self.t, self.y)
 
     def advance(self, t: float) -> np.ndarray:
-        """Integrate to time ``t`` (s) and return the state there."""
-        self.y = self.integrator.advance(t)
+        """Integrate to time ``t`` (s) and return the state there, checking health on the way.
+
+        The checks stop at their own times (IDA's steps do not depend on
+        where it is asked for output, so the solution is the same).
+        """
+        interval = self.config.health.check_interval
+        while self._next_check <= t:
+            self.y = self.integrator.advance(self._next_check)
+            self.t = self._next_check
+            self._next_check += interval
+            self.health.check(self.t, self.y)
+        if t > self.t:
+            self.y = self.integrator.advance(t)
         self.t = float(t)
         return self.y
 

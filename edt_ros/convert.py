@@ -185,8 +185,34 @@ def _set_pose(pose: np.ndarray, r_N: np.ndarray, quat: np.ndarray) -> None:
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 
 
-def diagnostics(t: float, name: str, level: bytes, message: str, values: dict) -> DiagnosticArray:
-    """One status (``level``: :data:`OK`, :data:`WARN` or :data:`ERROR`) with key/value pairs."""
-    status = DiagnosticStatus(level=level, name=name, message=message, hardware_id="edt_sim",
-                              values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
-    return DiagnosticArray(header=header(t, ""), status=[status])
+def diagnostics(t: float, name: str, level: bytes, message: str, values: dict,
+                more: tuple = ()) -> DiagnosticArray:
+    """One status (``level``: :data:`OK`, :data:`WARN` or :data:`ERROR`) with key/value pairs.
+
+    ``more`` adds further statuses as ``(name, level, message, values)`` tuples.
+    """
+    statuses = [DiagnosticStatus(level=lvl, name=n, message=m, hardware_id="edt_sim",
+                                 values=[KeyValue(key=k, value=str(v)) for k, v in vals.items()])
+                for n, lvl, m, vals in ((name, level, message, values), *more)]
+    return DiagnosticArray(header=header(t, ""), status=statuses)
+
+
+#: Health levels of :mod:`edt_dynamics.health` as diagnostic levels
+HEALTH_LEVELS = {"ok": OK, "warn": WARN, "error": ERROR}
+
+
+def health_status(health) -> tuple:
+    """The ``edt_sim: physics`` status of a :class:`edt_dynamics.health.HealthMonitor` for :func:`diagnostics`.
+
+    Level and message of the latest check; values: its measurements, the
+    run's worst level and the first time each check fired.
+    """
+    last = health.last
+    level = "ok" if last is None else last.level
+    message = "physical" if last is None or not last.messages else "; ".join(last.messages)
+    values = {"worst": health.worst, "checks": health.checks}
+    if last is not None:
+        values["checked_at_s"] = f"{last.t:.6f}"
+        values.update({k: f"{v:.6g}" for k, v in last.values.items()})
+    values.update({f"first_{k}_s": f"{v:.6f}" for k, v in health.first.items()})
+    return ("edt_sim: physics", HEALTH_LEVELS[level], message, values)

@@ -30,6 +30,7 @@ from std_msgs.msg import Float64
 from std_srvs.srv import SetBool, Trigger
 
 from edt_dynamics.config import dump_config
+from edt_dynamics.health import PhysicsError
 from edt_dynamics.integrate import IntegrationError
 from edt_dynamics.mms import SOLUTIONS, ManufacturedForcing
 from edt_dynamics.parameters import ParameterError
@@ -71,6 +72,8 @@ class EDTSimNode(Node):
         self.last_error = ""
         self.paused = False
         self.done = False
+        self.left_physics = False  # a health error ended the run (health.policy: stop)
+        self._health_reported = ("ok", ())
         self._last_cmd_t = 0.0
         self._timed_out = False
         self._ticks = 0
@@ -172,12 +175,19 @@ class EDTSimNode(Node):
         try:
             self._apply_current(self.sim.t)
             self.sim.advance(t_next)
+        except PhysicsError as err:
+            self.last_error = str(err)
+            self.left_physics = self.done = True
+            self.get_logger().error(f"{err}; run stopped (health.policy: stop)")
+            self._publish_diagnostics(self.sim.t)
+            return False
         except (IntegrationError, ValueError) as err:
             self.last_error = str(err)
             self.paused = True
             self.get_logger().error(f"integration failed, simulation paused (call ~/reset): {err}")
             self._publish_diagnostics(self.sim.t)
             return False
+        self._report_health()
         self._ticks += 1
         if self._ticks % self.settings.publish_every == 0 or (duration > 0 and t_next >= duration):
             self._publish(self.sim.t)
@@ -200,6 +210,21 @@ class EDTSimNode(Node):
                     f"no valid current command for {s.command_timeout:g} s: applying safe current {s.safe_current:g} A")
             target = s.safe_current
         self.sim.set_current(target)
+
+    def _report_health(self) -> None:
+        """A warning or error line when the physics checks change what they find (not at every check)."""
+        last = self.sim.health.last
+        if last is None:
+            return
+        kinds = tuple(sorted(m.split(" ")[0] for m in last.messages))
+        if (last.level, kinds) == self._health_reported:
+            return
+        if last.level != "ok":
+            text = f"physics {last.level} at t = {last.t:g} s: " + "; ".join(last.messages)
+            (self.get_logger().error if last.level == "error" else self.get_logger().warning)(text)
+        elif self._health_reported[0] != "ok":
+            self.get_logger().info(f"physics checks clear again at t = {last.t:g} s")
+        self._health_reported = (last.level, kinds)
 
     def _report_progress(self) -> None:
         dur, every = self.config.scenario.duration, self.settings.progress_every
@@ -244,7 +269,8 @@ class EDTSimNode(Node):
                       steps=work.nsteps, residual_evaluations=work.nfev, jacobians=work.njev,
                       restarts=work.nrestarts, current_applied_A=self.sim.current, **{
                           f"commands_{k}": v for k, v in self.counters.items()}, last_error=self.last_error)
-        self._send("diagnostics", C.diagnostics(t, "edt_sim: integrator", level, message, values), t)
+        self._send("diagnostics", C.diagnostics(t, "edt_sim: integrator", level, message, values,
+                                                more=(C.health_status(self.sim.health),)), t)
         self._last_diag = time.monotonic()
 
     # ---------------------------------------------------------------- inputs
@@ -270,6 +296,10 @@ class EDTSimNode(Node):
             self.get_logger().info("current commands resumed")
 
     def _on_reset(self, request, response):
+        if self.log is not None:  # the health of the run so far, before it is replaced
+            self.log.add_metadata(f"health_before_reset_{self._resets + 1}", self._health_record())
+        self._resets += 1
+        self._health_reported = ("ok", ())
         self._new_simulation()
         self.commanded = self.config.scenario.current
         self._last_cmd_t, self._timed_out, self.last_error = 0.0, False, ""
@@ -309,11 +339,25 @@ class EDTSimNode(Node):
         return SetParametersResult(successful=True)
 
     def close(self) -> None:
-        """Finish the log (idempotent)."""
+        """Finish the log (idempotent), with the run's health summary as a ``health`` metadata record."""
         if self.log is not None:
+            self.log.add_metadata("health", self._health_record())
             self.log.close()
             self.get_logger().info(f"log written: {self.log_path}")
             self.log = None
+
+
+    def _health_record(self) -> dict:
+        """The run's health summary as MCAP metadata (strings): worst level, first times, extremes."""
+        summary = self.sim.health.summary()
+        record = {"level": summary["level"], "checks": str(summary["checks"]), "resets": str(self._resets),
+                  "stopped": str(self.left_physics).lower(), "sim_time_s": f"{self.sim.t:.6f}"}
+        record.update({f"first_{k}_s": f"{v:.6f}" for k, v in summary["first"].items()})
+        record.update({("min_" if k == "tension_min" else "max_") + k: f"{v:.6g}"
+                       for k, v in summary["extremes"].items()})
+        return record
+
+    _resets = 0
 
 
 def _param_name(err: Exception) -> str:
@@ -339,7 +383,11 @@ def main(argv: list[str] | None = None) -> int:
         if node.done:
             print(f"edt_sim: done at t = {node.sim.t:g} s, real-time factor {node.achieved_rtf():.0f}; "
                   f"log: {node.log_path or 'off'}", flush=True)
-        return 0
+        health = node.sim.health.summary()
+        if health["level"] != "ok":
+            print(f"edt_sim: WARNING: the run left physics ({health['level']}); first: "
+                  + ", ".join(f"{k} at {v:g} s" for k, v in health["first"].items()), file=sys.stderr, flush=True)
+        return 3 if node.left_physics else 0
     except ParameterError as err:
         print(f"edt_sim: invalid parameter: {err}", file=sys.stderr)
         return 2

@@ -1,17 +1,17 @@
-"""Energy of the conservative system (i = 0, c = 0), and why it drifts.
+"""Energy and momentum of the conservative system (i = 0, c = 0, field off or on).
 
-Two sources, both in the equations, not the integrator:
+With the consistent end coupling (the default, docs/model/end-coupling.md)
+the discrete system conserves linear momentum to rounding and, with the
+osculating frame rates, energy to the integrator's error. Two model
+properties remain selectable and are checked here too:
 
-- With the paper's Keplerian rates of F_O (eqs. 5-6) the orbital frame misses
-  the rotation ``r a_D2 / h`` about o3 and the rate term ``a_D1 / r`` (NOTES.md
-  item 6). ``model.orbital_frame = "osculating"`` adds them and removes most of
-  the drift over the first 600 s.
-- The discrete system does not conserve linear momentum exactly: the end
-  forces on A and B are the pointwise tensions T(0, t), T(L, t), not the
-  Galerkin-consistent reactions of the constrained end coordinates. The
-  defect (1e-4 to 1e-2 N, falling with the mesh) does work at the orbital
-  speed, 7.7 km/s: dE/dt = defect . v_A. Over a full orbit this is the drift
-  of hundreds of J that remains with either kinematics.
+- The paper's Keplerian rates of F_O (eqs. 5-6) miss the rotation
+  ``r a_D2 / h`` about o3 and the rate term ``a_D1 / r``; the drift they cause
+  does not follow the tolerance.
+- The paper's pointwise coupling (``model.end_coupling: paper``) does not
+  conserve linear momentum: the end forces on A and B are the pointwise
+  tensions T(0, t), T(L, t). The defect (1e-4 to 1e-2 N, falling with the
+  mesh) does work at the orbital speed: dE/dt = defect . v_A.
 """
 
 import numpy as np
@@ -22,15 +22,16 @@ from edt_dynamics.parameters import SimulationConfig
 from edt_dynamics.simulation import Simulation
 
 
-def conservative(frame: str, tol: float, elements: int) -> SimulationConfig:
+def conservative(frame: str, tol: float, elements: int, coupling: str = "consistent") -> SimulationConfig:
     return SimulationConfig().replace(
         discretization={"num_elements": elements}, scenario={"current": 0.0}, tether={"damping": 0.0},
-        integrator={"rtol": tol, "atol": tol}, model={"orbital_frame": frame},
+        integrator={"rtol": tol, "atol": tol}, model={"orbital_frame": frame, "end_coupling": coupling},
     )
 
 
-def energy_drift(frame: str, tol: float, duration: float, elements: int = 4) -> tuple[float, float]:
-    sim = Simulation(conservative(frame, tol, elements))
+def energy_drift(frame: str, tol: float, duration: float, elements: int = 4,
+                 coupling: str = "consistent") -> tuple[float, float]:
+    sim = Simulation(conservative(frame, tol, elements, coupling))
     traj = sim.run(duration, duration / 10)
     E = np.array([total_energy(sim.model, y)["total"] for y in traj.y])
     return float(np.abs(E - E[0]).max()), float(abs(E[0]))
@@ -55,21 +56,24 @@ def test_paper_kinematics_drift_is_a_model_property_and_osculating_rates_remove_
     osculating, _ = energy_drift("osculating", 1e-11, 600.0, elements=8)
     # the drift does not follow the tolerance: it is in the equations, not the integrator
     assert paper_tight == pytest.approx(paper_loose, rel=0.05)
-    assert paper_tight > 1e-12 * scale
-    # with the disturbance terms of NOTES.md item 6 most of it goes
-    assert osculating < paper_tight / 20
+    assert paper_tight > 1e-12 * scale  # 0.59 J of 1.8e10 J measured
+    # with the disturbance terms of the osculating frame it goes, to near the rounding of E
+    assert osculating < paper_tight / 500
 
 
-def test_remaining_drift_is_discretisation_error():
-    """What is left with osculating rates falls as the mesh is refined."""
-    coarse, _ = energy_drift("osculating", 1e-10, 300.0, elements=4)
-    fine, _ = energy_drift("osculating", 1e-10, 300.0, elements=8)
-    assert fine < coarse / 3
+def test_consistent_coupling_conserves_energy_where_the_paper_coupling_drifts():
+    """Osculating kinematics, N_e = 4, 600 s: the paper's pointwise coupling drifts by ~0.1 J; the
+    consistent coupling stays within a few hundred ulps of E (~1.8e10 J, one ulp 4e-6 J)."""
+    paper, _ = energy_drift("osculating", 1e-10, 600.0, elements=4, coupling="paper")
+    consistent, scale = energy_drift("osculating", 1e-10, 600.0, elements=4)
+    assert paper > 0.01
+    assert consistent < 1e-3 and consistent < paper / 30
+    assert consistent < 1e-13 * scale
 
 
-def test_energy_rate_is_the_work_of_the_momentum_defect():
+def test_energy_rate_is_the_work_of_the_momentum_defect_of_the_paper_coupling():
     """dE/dt of the semi-discrete system equals defect . v_A wherever the drift is well above rounding."""
-    sim = Simulation(conservative("osculating", 1e-9, 4))
+    sim = Simulation(conservative("osculating", 1e-9, 4, coupling="paper"))
     rates, powers = [], []
     for t in np.arange(100.0, 1501.0, 100.0):
         y = sim.advance(float(t))
@@ -83,14 +87,58 @@ def test_energy_rate_is_the_work_of_the_momentum_defect():
     assert np.sum(np.abs(powers[clear] - rates[clear])) < 0.05 * np.sum(np.abs(rates[clear]))
 
 
-def test_momentum_defect_falls_with_the_mesh():
+def test_momentum_defect_of_the_paper_coupling_falls_with_the_mesh():
     defects = []
     for elements in (4, 8, 16, 32):
-        sim = Simulation(conservative("osculating", 1e-9, elements))
+        sim = Simulation(conservative("osculating", 1e-9, elements, coupling="paper"))
         defects.append(np.linalg.norm(momentum_defect(sim.model, 50.0, sim.advance(50.0))["defect"]))
     assert defects[0] > 1e-3  # N: large enough to matter at 7.7 km/s (W)
     assert defects[-1] < defects[0] / 30
     assert all(b < a for a, b in zip(defects, defects[1:], strict=False))
+
+
+@pytest.mark.parametrize("disc", [{"num_elements": 4}, {"num_elements": 9},
+                                  {"method": "amm", "transverse_modes": 4, "longitudinal_modes": 3}])
+@pytest.mark.parametrize("frame", ["paper", "osculating"])
+def test_consistent_coupling_conserves_linear_momentum(disc, frame):
+    """defect = dP/dt - F_gravity at rounding: P ~ 4.6e6 kg m/s differenced over 2e-3 s resolves ~1e-6 N
+    (the paper's coupling: 6.5e-3 N at N_e = 4)."""
+    cfg = conservative(frame, 1e-9, 4).replace(discretization=disc)
+    sim = Simulation(cfg)
+    for t in (0.0, 50.0, 300.0):
+        y = sim.advance(t) if t > 0 else sim.y
+        assert np.linalg.norm(momentum_defect(sim.model, t, y)["defect"]) < 3e-6
+
+
+@pytest.mark.parametrize("frame", ["osculating", "paper"])
+def test_a_tilted_tether_with_damping_never_gains_energy(frame):
+    """The case that diverged with the paper coupling (i = 0, field off, default damping, alpha0 = 5 deg,
+    N_e = 10): +31 kJ by 2,250 s, then alpha 84 deg and |omega_B| 2.4 rad/s. Over two orbits with the
+    consistent coupling the libration stays at 5 deg and the bodies only swing on their attachments
+    (~0.01 rad/s: a 5 deg pendulum of ~0.1 rad/s). With exact (osculating) frame rates E only falls, by the
+    damping (-0.17 J measured); with the paper's Keplerian rates it oscillates by the frame's error
+    (up to 765 J measured, +234 J at the end: a_D1 of the tilted tether is large), a bounded model error
+    of eqs. (5)-(6), not a growth."""
+    from edt_dynamics.initial import initial_state
+
+    cfg = SimulationConfig().replace(discretization={"num_elements": 10}, scenario={"current": 0.0},
+                                     environment={"magnetic_field": False}, model={"orbital_frame": frame})
+
+    def tilted(model):
+        y = initial_state(model)
+        y[20] = np.radians(5.0)
+        return y
+
+    sim = Simulation(cfg, y0=tilted)
+    traj = sim.run(2 * 5553.6, 250.0)
+    E = np.array([total_energy(sim.model, y)["total"] for y in traj.y])
+    if frame == "osculating":
+        assert np.all(np.diff(E) < 0.1)  # J: no gain beyond the integrator's error (rtol 1e-8; 0.02 J measured)
+        assert -1.0 < E[-1] - E[0] < 0.0
+    else:
+        assert np.abs(E - E[0]).max() < 2e3
+    assert np.degrees(np.abs(traj.y[:, 20]).max()) < 5.5
+    assert np.abs(traj.y[:, 10:13]).max() < 0.02 and np.abs(traj.y[:, 17:20]).max() < 0.02
 
 
 @pytest.mark.slow
@@ -98,4 +146,4 @@ def test_one_orbit_energy_drift_report():
     for frame in ("paper", "osculating"):
         drift, scale = energy_drift(frame, 1e-10, 5553.6, elements=8)
         print(f"{frame}: max |dE| over one orbit = {drift:.3e} J ({drift / scale:.2e} relative)")
-        assert drift < 1e-7 * scale
+        assert drift < 1e-9 * scale

@@ -28,9 +28,10 @@ def generic_state(model, seed=1):
     return y
 
 
-@pytest.fixture(scope="module")
-def model():
-    return EDTModel(SimulationConfig().replace(discretization={"num_elements": 4}))
+@pytest.fixture(scope="module", params=["consistent", "paper"])
+def model(request):
+    return EDTModel(SimulationConfig().replace(discretization={"num_elements": 4},
+                                               model={"end_coupling": request.param}))
 
 
 def test_residual_vanishes_on_the_explicit_derivative(model):
@@ -60,7 +61,15 @@ def test_jacobian_sparsity_covers_every_numerical_dependence(model):
             changed = np.abs(r1 - r0) > 1e-12 * (1.0 + np.abs(r0))
             missing += [(i, j) for i in np.nonzero(changed & ~pattern[:, j])[0]]
     assert missing == []
-    assert pattern.sum() < 0.5 * N * N  # and it is genuinely sparse
+
+
+@pytest.mark.parametrize("coupling", ["consistent", "paper"])
+def test_jacobian_sparsity_is_sparse(coupling):
+    """Dense only in the border (globals, the first element's coordinates with the consistent coupling)."""
+    model = EDTModel(SimulationConfig().replace(discretization={"num_elements": 16},
+                                                model={"end_coupling": coupling}))
+    N = model.layout.size
+    assert model.jacobian_sparsity().nnz < 0.25 * N * N
 
 
 def test_kepler_orbit_without_tether_force():
@@ -170,6 +179,16 @@ def _dense_pattern(model):
     ends = np.any(disc.end_slopes != 0, axis=(0, 1)) | (disc.tip != 0)
     start = np.any(disc.end_slopes[0] != 0, axis=0)
     tip = np.any(disc.end_slopes[1] != 0, axis=0)
+    if model.consistent:  # the reactions: fields where an end test function lives, and its mass row
+        for end in (0, 1):
+            live = np.any((disc.end_phi[end] != 0) | (disc.end_dphi[end] != 0), axis=0)
+            support = np.any(basis[np.concatenate([k * P + np.nonzero(live)[0] for k in range(6)])] != 0, axis=0)
+            support |= np.any(disc.end_mass[end] != 0, axis=0)
+            ends |= support
+            if end == 0:
+                start |= support
+            else:
+                tip |= support
     J = np.zeros((lay.size, lay.size), dtype=bool)
     glob_cols = np.zeros(lay.size, dtype=bool)
     glob_cols[:n_g] = True
@@ -194,29 +213,34 @@ def _dense_pattern(model):
     {"num_elements": 1}, {"num_elements": 5}, {"num_elements": 3, "quadrature": "simpson"},
     {"method": "amm", "transverse_modes": 3, "longitudinal_modes": 2},
 ])
-def test_jacobian_sparsity_matches_a_dense_construction(disc):
-    model = EDTModel(SimulationConfig().replace(discretization=disc))
+@pytest.mark.parametrize("coupling", ["consistent", "paper"])
+def test_jacobian_sparsity_matches_a_dense_construction(disc, coupling):
+    model = EDTModel(SimulationConfig().replace(discretization=disc, model={"end_coupling": coupling}))
     J = model.jacobian_sparsity()
     assert J.format == "csc" and J.has_sorted_indices and np.all(J.data == 1.0)
     np.testing.assert_array_equal(J.toarray() != 0, _dense_pattern(model))
 
 
-def _mms_model(num_elements):
+def _mms_model(num_elements, coupling="consistent"):
     from edt_dynamics.mms.manufactured import ManufacturedForcing, fem_solution
     from edt_dynamics.mms.study import mms_config
 
-    config = mms_config(num_elements=num_elements)
+    config = mms_config(num_elements=num_elements).replace(model={"end_coupling": coupling})
     solution = fem_solution(config)
     return EDTModel(config, ManufacturedForcing(solution)), solution
 
 
+@pytest.mark.parametrize("coupling", ["consistent", "paper"])
 @pytest.mark.parametrize("num_elements", [2, 9])
-def test_packed_residual_is_the_tuple_kernels_bit_for_bit(num_elements):
+def test_packed_residual_is_the_tuple_kernels_bit_for_bit(num_elements, coupling):
     """EDTModel.residual/rhs (packed model, forcing inside the compiled call) = kernels.residual/equations
-    with the forcing of ManufacturedForcing.__call__, at states off the solution and after a current change."""
+    with the forcing of ManufacturedForcing.__call__, at states off the solution and after a current change.
+
+    With the consistent coupling the explicit form solves the residual form (EDTModel.rhs), so there
+    rhs is checked by its residual instead of against the explicit kernel."""
     from edt_dynamics import kernels as K
 
-    model, solution = _mms_model(num_elements)
+    model, solution = _mms_model(num_elements, coupling)
     y0 = solution.initial_state(model)
     rng = np.random.default_rng(3)
     for k in range(4):
@@ -231,8 +255,13 @@ def test_packed_residual_is_the_tuple_kernels_bit_for_bit(num_elements):
         f_T, f_L = model.forcing(0.4 * k, model, y)
         K.residual(0.4 * k, y, yp, ref, model._disc, model._mass, model._prm, model._dip, f_T, f_L, True)
         np.testing.assert_array_equal(res, ref)
-        g_dot, load = K.equations(0.4 * k, y, y, False, model._disc, model._prm, model._dip, f_T, f_L, True)
         out = model.rhs(0.4 * k, y)
+        if model.consistent:
+            model.residual(0.4 * k, y, out, res)
+            scale = np.abs(model.tether.mass_times(out[model.layout.q_dot])).max()
+            assert np.abs(res).max() < 1e-12 * scale
+            continue
+        g_dot, load = K.equations(0.4 * k, y, y, False, model._disc, model._prm, model._dip, f_T, f_L, True)
         np.testing.assert_array_equal(out[: S.N_GLOBAL], g_dot)
         np.testing.assert_array_equal(out[model.layout.q_dot], model.tether.solve_mass(load))
 

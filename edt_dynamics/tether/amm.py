@@ -203,9 +203,34 @@ def build_amm(length: float, n_transverse: int, n_longitudinal: int, basis: str,
         mass=_mass_matrix(modes), tip_row=modes.tip_row, tip=tip,
         end_slopes=at_end[3:6].transpose(1, 0, 2), labels=modes.labels, evaluator=modes.basis_at,
         fit=lambda fields: _project(modes, fields),
+        end_functions=lambda points: end_functions(modes, points), exact_rule=_exact_rule(length),
         test=sp.csr_matrix(basis_q.T) / length, end_test=end_values / length,
         tip_scale=1.0 / np.linalg.norm(tip),
     )
+
+
+def end_functions(modes: ModeSet, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Test functions of the end reactions for the AMM (docs/model/end-coupling.md).
+
+    At s = L: ``s / L`` for u and v (outside the sine span, whose modes all
+    vanish there) and, for w, the mode of the boundary row (40) scaled to 1
+    at L, so that the remaining longitudinal rows (39) with the reaction in
+    their boundary term test functions that vanish at L. At s = 0:
+    ``1 - phi_L`` for each component.
+
+    Returns
+    -------
+    phi, dphi : (2, 3, len(s)) arrays
+        Values (-) and s-derivatives (1/m).
+    """
+    s = np.asarray(s, dtype=float)
+    L = modes.length
+    N, dN = modes.modes(s)[2]
+    tip_mode = modes.n_l - 1
+    at_L = modes.modes(np.array([L]))[2][0][tip_mode, 0]
+    phi_L = np.stack([s / L, s / L, N[tip_mode] / at_L])
+    dphi_L = np.stack([np.full(s.size, 1.0 / L), np.full(s.size, 1.0 / L), dN[tip_mode] / at_L])
+    return np.stack([1.0 - phi_L, phi_L]), np.stack([-dphi_L, dphi_L])
 
 
 def _project(modes: ModeSet, fields) -> np.ndarray:

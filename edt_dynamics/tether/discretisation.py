@@ -20,6 +20,13 @@ goes through the matrices of :class:`TetherDiscretisation`:
   ``row . q'' = B_L3``.
 - ``tip`` gives ``w(L) = tip @ q`` and ``end_slopes`` give ``r'(0)``, ``r'(L)``,
   from which the model takes the end tensions T(0, t) and T(L, t).
+- ``end_functions`` give the test functions of the consistent end
+  reactions (one per end and component, 1 at its own end and 0 at the
+  other; docs/model/end-coupling.md), and ``exact_rule`` a quadrature rule
+  exact for their products with the fields (as for ``mass``): from them the
+  discretisation precomputes ``end_phi``/``end_dphi`` at the quadrature
+  points, ``end_mass`` (``int phi psi_j ds``), ``end_gamma`` (``int phi ds``)
+  and ``gamma`` (``int`` of every test row, the uniform term's weights).
 - optionally, ``test`` replaces ``basis`` transposed as the weak form's test
   rows (the AMM scales its test functions by 1/L), ``end_test`` adds the
   boundary term ``end_test @ T(L) / rho`` of the integration by parts for
@@ -191,6 +198,13 @@ class TetherDiscretisation:
         Test functions at s = L by component (boundary term, see above); default zero.
     tip_scale : float
         The boundary row of ``mass`` is ``tip_scale * tip``; its right-hand side is ``tip_scale * B_L3``.
+    end_functions : callable
+        ``end_functions(s) -> (phi, dphi)``, both ``(2, 3, len(s))``: the test
+        functions of the end reactions at s = 0 and s = L by component, and
+        their s-derivatives (-, 1/m).
+    exact_rule : tuple of arrays
+        ``(points, weights)`` on [0, L] integrating products of end functions
+        and fields exactly (m, m).
     """
 
     name: str
@@ -206,9 +220,16 @@ class TetherDiscretisation:
     labels: list[str]
     evaluator: object
     fit: object
+    end_functions: object = None
+    exact_rule: tuple = None
     test: sp.csr_matrix = None
     end_test: np.ndarray = None
     tip_scale: float = 1.0
+    end_phi: np.ndarray = field(default=None, repr=False)
+    end_dphi: np.ndarray = field(default=None, repr=False)
+    end_mass: np.ndarray = field(default=None, repr=False)
+    end_gamma: np.ndarray = field(default=None, repr=False)
+    gamma: np.ndarray = field(default=None, repr=False)
     _lu: object = field(default=None, repr=False)
     _basis_T: _CSR = field(default=None, repr=False)
     _basis: _CSR = field(default=None, repr=False)
@@ -222,20 +243,53 @@ class TetherDiscretisation:
         if self.end_test is None:
             self.end_test = np.zeros((self.n_q, 3))
         self._mass = _CSR(self.mass)
+        self._end_arrays()
+
+    def _end_arrays(self) -> None:
+        """The consistent coupling's constant arrays (see the class docstring)."""
+        self.end_phi, self.end_dphi = (np.ascontiguousarray(a) for a in self.end_functions(self.s))
+        points, w = self.exact_rule
+        phi_x, _ = self.end_functions(points)
+        fields = self.evaluator(points).toarray().reshape(6, points.size, self.n_q)[:3]  # u, v, w: (3, n, n_q)
+        self.end_mass = np.einsum("ekp,kpj->ekj", phi_x * w, fields)
+        self.end_gamma = (phi_x * w).sum(axis=2)
+        P = self.n_points
+        uniform = np.zeros((6 * P, 3))
+        for k in range(3):
+            uniform[k * P:(k + 1) * P, k] = self.weights
+        test = self.basis.T if self.test is None else self.test
+        self.gamma = np.ascontiguousarray(sp.csr_matrix(test) @ uniform)
+
+    def end_support(self, end: int) -> np.ndarray:
+        """Coordinates the reaction at ``end`` (0: s = 0, 1: s = L) depends on."""
+        in_mass = np.any(self.end_mass[end] != 0.0, axis=0)
+        at = np.any((self.end_phi[end] != 0.0) | (self.end_dphi[end] != 0.0), axis=0)  # (P,) points used
+        B = sp.csr_matrix(self.basis)
+        rows = np.concatenate([k * self.n_points + np.nonzero(at)[0] for k in range(6)])
+        used = np.zeros(self.n_q, dtype=bool)
+        sub = B[rows]
+        used[sub.indices[sub.data != 0.0]] = True
+        return np.nonzero(in_mass | used)[0]
 
     @property
     def n_points(self) -> int:
         """Number of quadrature points P."""
         return self.s.size
 
-    def kernel_arrays(self) -> tuple:
+    def kernel_arrays(self, consistent: bool = True) -> tuple:
         """What the compiled residual needs: ``(n_q, end_slopes (6, n_q), tip, tip_row, basis CSR,
-        test CSR, s, weights, end_test, tip_scale)`` (see :func:`edt_dynamics.kernels.equations`), and the mass CSR."""
+        test CSR, s, weights, end_test, tip_scale, end_phi, end_dphi, end_mass, end_gamma, gamma,
+        consistent)`` (see :func:`edt_dynamics.kernels.equations`), and the mass CSR.
+
+        ``consistent`` selects the end coupling (``model.end_coupling``).
+        """
         b, bt, m = self._basis, self._basis_T, self._mass
         disc = (self.n_q, np.ascontiguousarray(self.end_slopes.reshape(6, -1)), np.ascontiguousarray(self.tip),
                 self.tip_row, b.indptr, b.indices, b.data, bt.indptr, bt.indices, bt.data,
                 np.ascontiguousarray(self.s), np.ascontiguousarray(self.weights),
-                np.ascontiguousarray(self.end_test, dtype=float), float(self.tip_scale))
+                np.ascontiguousarray(self.end_test, dtype=float), float(self.tip_scale),
+                self.end_phi, self.end_dphi, np.ascontiguousarray(self.end_mass),
+                np.ascontiguousarray(self.end_gamma), self.gamma, bool(consistent))
         return disc, (m.indptr, m.indices, m.data)
 
     def tip_displacement(self, q: np.ndarray) -> np.ndarray:

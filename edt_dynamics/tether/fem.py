@@ -173,12 +173,39 @@ def build_fem(length: float, num_elements: int, rule: str, points: int) -> Tethe
     tip[mesh.tip_row] = 1.0
     ends = mesh.basis_at(np.array([0.0, length])).toarray().reshape(6, 2, mesh.n_q)
     end_slopes = ends[3:6].transpose(1, 0, 2)  # (end, component, n_q)
+    xi5, w5 = quadrature.gauss_legendre(5)  # exact for the products of cubics, as for the mass matrix
     return TetherDiscretisation(
         name="fem", length=length, n_q=mesh.n_q, s=s, weights=weights,
         basis=mesh.basis_at(s), mass=_mass_matrix(mesh), tip_row=mesh.tip_row, tip=tip,
         end_slopes=end_slopes, labels=mesh.labels, evaluator=mesh.basis_at,
         fit=lambda fields: _interpolate(mesh, fields),
+        end_functions=lambda points: end_value_functions(mesh, points),
+        exact_rule=(mesh.element_points(xi5), np.tile(w5 * mesh.ell, num_elements)),
     )
+
+
+def end_value_functions(mesh: HermiteMesh, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Test functions of the end reactions: the value shape functions of the end nodes.
+
+    ``N1`` of the first element (1 at s = 0) and ``N3`` of the last (1 at
+    s = L), eqs. (62), (64), the same for u, v and w: the rows of the
+    constrained end displacements that the boundary conditions remove
+    (docs/model/end-coupling.md).
+
+    Returns
+    -------
+    phi, dphi : (2, 3, len(s)) arrays
+        Values (-) and s-derivatives (1/m).
+    """
+    s = np.asarray(s, dtype=float)
+    ell, L = mesh.ell, mesh.length
+    phi, dphi = np.zeros((2, 3, s.size)), np.zeros((2, 3, s.size))
+    for end, (xi, a) in enumerate(((s / ell, 0), ((s - (L - ell)) / ell, 2))):
+        inside = (xi >= 0.0) & (xi <= 1.0)
+        N, dN = hermite(np.clip(xi, 0.0, 1.0), ell)
+        phi[end] = np.where(inside, N[a], 0.0)
+        dphi[end] = np.where(inside, dN[a], 0.0)
+    return phi, dphi
 
 
 def _interpolate(mesh: HermiteMesh, fields) -> np.ndarray:

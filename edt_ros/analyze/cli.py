@@ -121,6 +121,8 @@ def _report(summary: dict[str, Any], out_dir: Path) -> str:
                  f"max transverse deflection {g(summary['max_transverse_deflection']['max_m'])} m")
     lines.append(f"  commands received {cmd['received']}, rejected {cmd['rejected']}, clamped {cmd['clamped']}; "
                  f"real-time factor {g(summary['real_time_factor'])}")
+    health = summary.get("health")
+    lines.append("  physics checks: " + ("none in this log" if health is None else str(health["level"]).upper()))
     for w in summary.get("warnings", []):
         lines.append(f"  note: {w}")
     return "\n".join(lines)

@@ -203,6 +203,10 @@ class TipHistory(_Series):
     w_L_dot: np.ndarray
 
 
+#: Name of the node's physics-health status in /diagnostics (the other is the integrator's)
+HEALTH_STATUS = "edt_sim: physics"
+
+
 @dataclass
 class DiagnosticSample:
     """One ``/diagnostics`` status of the node: level (0 OK, 1 WARN, 2 ERROR), message, key/value strings."""
@@ -240,7 +244,9 @@ class RunHistory:
     clock_t_ns : (n,) int64 array
         ``/clock`` log times (ns).
     diagnostics : list of DiagnosticSample
-        The node's ``/diagnostics`` statuses in time order.
+        The node's ``/diagnostics`` integrator statuses in time order.
+    health : list of DiagnosticSample
+        Its ``edt_sim: physics`` statuses (the physics checks, :mod:`edt_dynamics.health`) in time order.
     warnings : list of str
         What was missing or odd (the analysis continued without it).
     """
@@ -264,6 +270,7 @@ class RunHistory:
     clock_t_ns: np.ndarray
     diagnostics: list[DiagnosticSample] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
+    health: list[DiagnosticSample] = field(default_factory=list)
 
     @property
     def mu(self) -> float:
@@ -488,6 +495,7 @@ class _Collector:
         self.t: dict[str, list[int]] = {key: [] for key in topics}
         self.rows: dict[str, list[Any]] = {key: [] for key in topics}
         self.diagnostics: list[DiagnosticSample] = []
+        self.health: list[DiagnosticSample] = []
 
     def add(self, key: str, t_ns: int, msg: Any) -> None:
         if key == "clock":
@@ -511,7 +519,8 @@ class _Collector:
                     values = {kv.key: kv.value for kv in status.values}
                     level = status.level
                     level = int.from_bytes(level, "little") if isinstance(level, (bytes, bytearray)) else int(level)
-                    self.diagnostics.append(DiagnosticSample(t_ns, level, str(status.message), values))
+                    sample = DiagnosticSample(t_ns, level, str(status.message), values)
+                    (self.health if status.name == HEALTH_STATUS else self.diagnostics).append(sample)
 
     # -- building --
 
@@ -658,6 +667,7 @@ def _read_open(path: Path, reader: Any, progress: bool | None, progress_threshol
     return RunHistory(path=str(path), version=metadata.get("edt_sim", {}).get("version", ""), node=node,
                       config=config, flat_config=flat, node_settings=dict(metadata.get("node_settings", {})),
                       metadata=metadata, topic_counts=counts, diagnostics=collector.diagnostics,
+                      health=collector.health,
                       warnings=warnings, **series)
 
 

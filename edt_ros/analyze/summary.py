@@ -172,6 +172,25 @@ def _diagnostics(h: RunHistory) -> tuple[dict[str, Any], dict[str, Any]]:
     return commands, diag
 
 
+def _health(h: RunHistory) -> dict[str, Any] | None:
+    """The physics checks of the run: the node's ``health`` metadata record if the log was finished, else the
+    worst of its ``edt_sim: physics`` statuses (a killed run). None for logs written before the checks existed."""
+    record = h.metadata.get("health")
+    if record:
+        first = {k[len("first_"):-len("_s")]: _f(v) for k, v in record.items() if k.startswith("first_")}
+        extremes = {k: _f(v) for k, v in record.items() if k.startswith(("max_", "min_"))}
+        return {"level": record.get("level"), "stopped": record.get("stopped") == "true",
+                "checks": _i(record.get("checks")), "first": first, "extremes": extremes, "source": "metadata"}
+    if not h.health:
+        return None
+    names = {0: "ok", 1: "warn", 2: "error"}
+    worst = max(h.health, key=lambda d: d.level)
+    last = h.health[-1]
+    first = {k[len("first_"):-len("_s")]: _f(v) for k, v in last.values.items() if k.startswith("first_")}
+    return {"level": names.get(worst.level, str(worst.level)), "stopped": None, "checks": _i(last.values.get("checks")),
+            "first": first, "worst_message": worst.message, "source": "diagnostics"}
+
+
 def summarize(h: RunHistory) -> dict[str, Any]:
     """Key figures of a run (see the README, "Offline analysis", for the keys).
 
@@ -211,8 +230,12 @@ def summarize(h: RunHistory) -> dict[str, Any]:
         "commands": commands,
         "real_time_factor": diag["real_time_factor"],
         "diagnostics": diag,
+        "health": _health(h),
         "warnings": list(h.warnings) + _late_warnings(h, diag, duration),
     }
+    if summary["health"] and summary["health"]["level"] not in ("ok", None):
+        summary["warnings"].append(f"the run left physics ({summary['health']['level']}): first "
+                                   + ", ".join(f"{k} at {v:g} s" for k, v in summary["health"]["first"].items()))
     return jsonable(summary)
 
 
