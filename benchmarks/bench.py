@@ -4,13 +4,18 @@
     python benchmarks/bench.py --quick    # smaller sizes, shorter runs
 
 Reference configuration = the paper's setup as one would first write it with
-this code: Simpson's rule with 101 points per element, scipy's BDF on the
+this code: the paper's equations (pointwise end coupling, Keplerian frame
+rates), Simpson's rule with 101 points per element, scipy's BDF on the
 explicit form with a dense finite-difference Jacobian. Fast configuration =
-the defaults: Gauss-Legendre 5 points, SUNDIALS IDA on the residual form with
-the coloured sparse Jacobian and the structured Newton LU, IDA calling the
-compiled residual and solve directly. Both use the same compiled model, so every
-ratio is the effect of quadrature, solver and structure alone. Numba
-compilation is done (and cached) before anything is timed.
+the defaults: the consistent end coupling and osculating frame rates
+(docs/model/end-coupling.md), Gauss-Legendre 5 points, SUNDIALS IDA on the
+residual form with the coloured sparse Jacobian and the structured Newton
+LU, IDA calling the compiled residual and solve directly. Both use the same
+compiled kernels. The consistent coupling has no explicit chain (its explicit
+form solves the residual form), so the reference keeps the paper's; the
+cost of the coupling itself is measured separately, both couplings with the
+fast solver on the same run. Numba compilation is done (and cached) before
+anything is timed.
 
 Output: a table ``what | size | time | ratio`` and ``benchmarks/results.json``.
 """
@@ -34,6 +39,9 @@ from edt_dynamics.simulation import Simulation
 
 FAST = dict(quadrature="gauss", integrator="ida")
 REFERENCE = dict(quadrature="simpson", integrator="scipy-bdf")
+#: the paper's equations as written (the reference's model), and the MMS base with them
+PAPER_MODEL = {"end_coupling": "paper", "orbital_frame": "paper"}
+MMS_PAPER = SimulationConfig().replace(orbit={"eccentricity": 0.01}, model=PAPER_MODEL)
 ROWS: list[dict] = []
 
 
@@ -62,9 +70,11 @@ def residual_cost(ne: int, quadrature: str, forcing: bool, repeat: int) -> float
     return best
 
 
-def orbit_run(ne: int, duration: float, integrator: str, quadrature: str) -> tuple[float, dict]:
+def orbit_run(ne: int, duration: float, integrator: str, quadrature: str, paper: bool = False) -> tuple[float, dict]:
+    """Wall time and work of ``duration`` s of the default scenario (``paper``: the paper's coupling and frame)."""
     cfg = SimulationConfig().replace(
-        discretization={"num_elements": ne, "quadrature": quadrature}, integrator={"method": integrator}
+        discretization={"num_elements": ne, "quadrature": quadrature}, integrator={"method": integrator},
+        model=PAPER_MODEL if paper else {},
     )
     start = time.perf_counter()
     sim = Simulation(cfg)
@@ -74,9 +84,9 @@ def orbit_run(ne: int, duration: float, integrator: str, quadrature: str) -> tup
 
 def warm_up() -> None:
     """Compile (or load from cache) every kernel signature used below."""
-    for integ, quad in (("ida", "gauss"), ("scipy-bdf", "simpson")):
-        fem_study([2], quadrature=quad, integrator=integ, rtol=1e-6, atol=1e-6)
-        orbit_run(2, 10.0, integ, quad)
+    for integ, quad, base in (("ida", "gauss", None), ("ida", "gauss", MMS_PAPER), ("scipy-bdf", "simpson", MMS_PAPER)):
+        fem_study([2], base=base, quadrature=quad, integrator=integ, rtol=1e-6, atol=1e-6)
+        orbit_run(2, 10.0, integ, quad, paper=base is not None)
 
 
 def node_overhead(quick: bool) -> None:
@@ -155,12 +165,17 @@ def main() -> int:
     elements = [2, 4, 8] if quick else [2, 4, 8, 16, 32]
     size = f"N_e={elements[0]}..{elements[-1]}"
     repeats = 3  # best of three for both: the fast study is short enough for scheduling noise to matter
-    ref = min((fem_study(elements, **REFERENCE) for _ in range(repeats)), key=lambda r: r["settings"]["wall_s"])
+    ref = min((fem_study(elements, base=MMS_PAPER, **REFERENCE) for _ in range(repeats)),
+              key=lambda r: r["settings"]["wall_s"])
     fast = min((fem_study(elements, **FAST) for _ in range(repeats)), key=lambda r: r["settings"]["wall_s"])
-    row("FEM MMS study (reference: simpson-101, scipy BDF)", size, ref["settings"]["wall_s"], None,
+    fast_paper = min((fem_study(elements, base=MMS_PAPER, **FAST) for _ in range(repeats)),
+                     key=lambda r: r["settings"]["wall_s"])
+    row("FEM MMS study (reference: paper model, simpson-101, scipy BDF)", size, ref["settings"]["wall_s"], None,
         f"best of {repeats}, setup and scoring included")
     row("FEM MMS study (fast: gauss-5, IDA + structured LU)", size, fast["settings"]["wall_s"],
         ref["settings"]["wall_s"] / fast["settings"]["wall_s"], f"reference / fast, best of {repeats}")
+    row("FEM MMS study (fast solver, paper coupling)", size, fast_paper["settings"]["wall_s"],
+        fast["settings"]["wall_s"] / fast_paper["settings"]["wall_s"], "consistent / paper coupling, same solver")
     for k, ne in enumerate(elements):
         wr, wf = ref["work"][k], fast["work"][k]
         row("  MMS level, reference", f"N_e={ne}", wr["wall_s"], None,
@@ -172,21 +187,25 @@ def main() -> int:
         row(f"  MMS {c} error at finest level (ref / fast)", f"N_e={elements[-1]}", None, e_r / e_f,
             f"fast {e_f:.4e} m, ref {e_r:.4e} m, order fast {fast[c]['order'][-1]:.3f} ref {ref[c]['order'][-1]:.3f}")
 
-    # 3. one orbit of the default scenario (i = 1 A, rtol 1e-8), fast configuration
+    # 3. one orbit of the default scenario (i = 1 A, rtol 1e-8), fast configuration, both couplings
     period = 5553.6
     duration = 600.0 if quick else period
     for ne in (10, 32):
         wall, work = orbit_run(ne, duration, "ida", "gauss")
+        wall_p, work_p = orbit_run(ne, duration, "ida", "gauss", paper=True)
         row("default scenario, fast", f"N_e={ne}, {duration:.0f} s", wall, None,
-            f"real-time factor {duration / wall:.0f}x, {work['nsteps']} steps")
-    # reference on the same problem (shorter window: it is slow)
+            f"real-time factor {duration / wall:.0f}x, {work['nsteps']} steps, "
+            f"{1e3 * wall / duration:.3f} ms per simulated s")
+        row("same run, paper coupling and frame", f"N_e={ne}, {duration:.0f} s", wall_p, wall / wall_p,
+            f"consistent / paper; {work_p['nsteps']} steps, {1e3 * wall_p / duration:.3f} ms per simulated s")
+    # reference on the same problem (shorter window: it is slow), both sides the paper's model
     ref_dur = 300.0 if quick else 1200.0
     for ne in (10, 32):
-        wr, work_r = orbit_run(ne, ref_dur, "scipy-bdf", "simpson")
-        wf, work_f = orbit_run(ne, ref_dur, "ida", "gauss")
-        row("default scenario, reference", f"N_e={ne}, {ref_dur:.0f} s", wr, None,
+        wr, work_r = orbit_run(ne, ref_dur, "scipy-bdf", "simpson", paper=True)
+        wf, work_f = orbit_run(ne, ref_dur, "ida", "gauss", paper=True)
+        row("default scenario, paper model, reference", f"N_e={ne}, {ref_dur:.0f} s", wr, None,
             f"real-time factor {ref_dur / wr:.1f}x, {work_r['nsteps']} steps")
-        row("default scenario, fast", f"N_e={ne}, {ref_dur:.0f} s", wf, wr / wf,
+        row("default scenario, paper model, fast", f"N_e={ne}, {ref_dur:.0f} s", wf, wr / wf,
             f"real-time factor {ref_dur / wf:.0f}x, {work_f['nsteps']} steps")
 
     # 4. cost per simulated second vs N_e (fast), growth exponent 16 -> 128

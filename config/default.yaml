@@ -2,6 +2,10 @@
 # defaults that shared/paper/NOTES.md fixes where the paper is silent (orbit,
 # Earth, IGRF-14 2025.0 dipole, discretisation, integrator, run settings).
 # Equal to SimulationConfig(); generated with edt_dynamics.config.dump_config.
+# The model runs the consistent end coupling and osculating frame rates (docs/model/end-coupling.md);
+# model.end_coupling: paper with model.orbital_frame: paper is the paper's equations as written.
+# discretization.num_elements: 10 is healthy over 20 orbits with the lowest body rates of all meshes (tension
+# 2.65-5.36 N, body rates <= 0.003 rad/s, per-orbit decay within 0.03 % of N_e = 32; README "Long runs").
 # Use with:  --ros-args --params-file config/default.yaml
 # Keep floats written as floats (20000.0, not 20000): ROS parameter types are strict.
 edt_sim:

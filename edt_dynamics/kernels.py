@@ -204,7 +204,7 @@ def rates_in_frames(y, l, h, r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, T0, TL, r_L
 
 @jit
 def osculating_rates_from_element_rates(elements, element_rates, h, r, C_EO, w_ON, wd_ON, w_EO, mu):
-    """The disturbance terms of F_O's rates (NOTES.md item 6, docs/model/end-coupling.md) from the elements' rates.
+    """The disturbance terms of F_O's rates (docs/model/end-coupling.md, condition 1) from the elements' rates.
 
     ``omega_ON += lambda o3`` with ``lambda = r a_D2 / h = I' cos u + Omega' sin I sin u``
     (u = omega + nu) and ``omega_ON' += (h' / r^2) o2`` with ``h' = r a_D1``

@@ -143,7 +143,12 @@ def test_a_tilted_tether_with_damping_never_gains_energy(frame):
 
 @pytest.mark.slow
 def test_one_orbit_energy_drift_report():
+    """One orbit, N_e = 8, rtol 1e-10: the paper's Keplerian frame rates leave tens of joules (57 J measured);
+    with the osculating rates the consistent coupling conserves E to ~1e-13 of it."""
+    drifts = {}
     for frame in ("paper", "osculating"):
         drift, scale = energy_drift(frame, 1e-10, 5553.6, elements=8)
         print(f"{frame}: max |dE| over one orbit = {drift:.3e} J ({drift / scale:.2e} relative)")
-        assert drift < 1e-9 * scale
+        drifts[frame] = drift / scale
+    assert drifts["paper"] < 1e-8
+    assert drifts["osculating"] < 1e-12 and drifts["osculating"] < drifts["paper"] / 1000

@@ -70,13 +70,33 @@ def slack_release(model):
     return y
 
 
-def test_a_slack_tether_is_reported():
-    """A tether released 10 m slack (zero tension) is reported slack at once, as an error (> 50 %)."""
-    cfg = SimulationConfig().replace(health={"check_interval": 1.0})
+def test_a_slack_release_is_reported_and_stays_physical():
+    """A tether released 10 m slack (zero tension): reported slack at once (an error: > 50 %), then it snaps
+    taut (snatch loads above 10 N), goes slack again and swings the bodies. Through all of it the energy
+    balance holds to ~20 J (measured; no gain), against 1.7 MJ of the current's work in 600 s."""
+    cfg = SimulationConfig().replace(health={"check_interval": 5.0})
     sim = Simulation(cfg, y0=slack_release)
-    sim.advance(3.0)
-    assert sim.health.first["slack_error"] == 1.0
-    assert sim.health.extremes["slack_fraction"] == 1.0 and sim.health.worst == "error"
+    sim.advance(600.0)
+    first, extremes = sim.health.first, sim.health.extremes
+    assert first["slack_error"] == 5.0 and extremes["slack_fraction"] == 1.0 and sim.health.worst == "error"
+    assert extremes["tension_max"] > 10.0 and extremes["tension_min"] == 0.0
+    assert sim.health.last.values["work"] < -1e6
+    assert abs(extremes["energy_error"]) < 100.0
+
+
+@pytest.mark.slow
+def test_a_current_pulse_that_tumbles_the_tether_is_reported_and_gains_no_energy():
+    """10 A for 3000 s drives the libration past 60 deg; the tether flips over, goes slack, snatches
+    (up to ~230 N) and spins the bodies (up to ~0.9 rad/s). Physics (the libration limit of a constant
+    current), reported as such; the energy balance stays within 1e-6 of |E| (11 kJ measured) where the
+    paper's coupling gained 3e8 J."""
+    sim = Simulation(SimulationConfig().replace(scenario={"current": 10.0}))
+    sim.advance(3000.0)
+    sim.set_current(0.0)
+    sim.advance(6000.0)
+    first = sim.health.first
+    assert first["libration_warn"] < 2000.0 and "slack_error" in first and "body_rate_warn" in first
+    assert sim.health.extremes["energy_error_rel"] < 1e-6
 
 
 def test_manufactured_runs_skip_the_energy_balance():

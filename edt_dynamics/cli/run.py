@@ -60,6 +60,7 @@ def summarise(sim: Simulation, traj, wall: float) -> dict:
                    "max_transverse_deflection_m": float(transverse.max()),
                    "tension_min_N": float(tension.min()), "tension_max_N": float(tension.max())},
         "quaternion_norm_error_max": float(qnorm),
+        "health": sim.health.summary(),
     }
 
 
@@ -78,6 +79,10 @@ def _print_summary(summary: dict) -> None:
           f"max transverse deflection {th['max_transverse_deflection_m']:.1f} m, "
           f"tension [{th['tension_min_N']:.3f}, {th['tension_max_N']:.3f}] N")
     print(f"  max quaternion norm error {summary['quaternion_norm_error_max']:.1e}")
+    health = summary["health"]
+    print(f"  physics checks: {health['level'].upper()} ({health['checks']} checks"
+          + (", first: " + ", ".join(f"{k} at {v:g} s" for k, v in health["first"].items()) if health["first"] else "")
+          + ")")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -115,7 +120,7 @@ def main(argv: list[str] | None = None) -> int:
     start = time.perf_counter()
     try:
         traj = sim.run(duration, cfg.scenario.output_interval, progress=progress)
-    except IntegrationError as err:
+    except IntegrationError as err:  # PhysicsError (health.policy: stop) included
         bar.close()
         print(f"edt-run: integration failed: {err}", file=sys.stderr)
         return 1
@@ -131,6 +136,9 @@ def main(argv: list[str] | None = None) -> int:
     (out / "config.yaml").write_text(dump_config(cfg))
     _print_summary(summary)
     print(f"wrote {out / 'trajectory.npz'}, {out / 'summary.json'}, {out / 'config.yaml'}")
+    if summary["health"]["level"] != "ok":
+        print(f"edt-run: WARNING: the run left physics ({summary['health']['level']}); see summary.json 'health'",
+              file=sys.stderr)
     return 0
 
 
