@@ -114,6 +114,26 @@ def _difference(t, y, yp, r0, fb, ib, no_forcing, zero3, h, hp, g_ptr, g_idx, e_
             Jyp[e] = (res[rows[e]] - r0[rows[e]]) / hp[j]
 
 
+@jit
+def yp_column_differences(t, y, fb, ib, no_forcing, zero3, cols, step, out):
+    """``out[:, k] = (R(t, y, step e_j) - R(t, y, 0)) / step`` for ``j = cols[k]``, with the packed residual.
+
+    dR/dy' in the given columns at y' = 0 (exact up to rounding where R is affine in y'); used by
+    :meth:`edt_dynamics.model.EDTModel.rhs` for the consistent coupling.
+    """
+    n = y.size
+    yp = np.zeros(n)
+    r0 = np.empty(n)
+    r1 = np.empty(n)
+    K.residual_packed(t, y, yp, r0, fb, ib, no_forcing, zero3, False)
+    for k in range(cols.size):
+        yp[cols[k]] = step
+        K.residual_packed(t, y, yp, r1, fb, ib, no_forcing, zero3, False)
+        yp[cols[k]] = 0.0
+        for i in range(n):
+            out[i, k] = (r1[i] - r0[i]) / step
+
+
 class ColouredJacobian:
     """IDA ``jacfn`` for the model's residual, filling the CSC data of ``pattern``.
 

@@ -30,6 +30,8 @@ import scipy.sparse.linalg as spla
 
 from . import kernels as K
 from . import state as S
+from ._jit import ENABLED
+from .jacobian import yp_column_differences
 from .magnetic import Dipole
 from .parameters import SimulationConfig
 from .tether import amm, fem
@@ -133,6 +135,7 @@ class EDTModel:
         self.n_rhs = 0  # work counter: right-hand-side / residual evaluations
         self._packed = None  # (fb, ib, forcing in Python): see _pack
         self._yp_lu = None  # LU of dR/dy' kept by _solve_residual
+        self._yp_columns = None  # see yp_columns
 
     @property
     def forcing(self):
@@ -217,14 +220,18 @@ class EDTModel:
         consistent coupling the end reactions add the tether accelerations in
         the support of the end test functions (all rows: through a_D and the
         chain) and, with ``orbital_frame: osculating``, the element rates.
+        Computed once (it depends on the configuration only).
         """
+        if self._yp_columns is not None:
+            return self._yp_columns
         cols = [S.ALPHA_DOT, S.BETA_DOT, *range(S.OMEGA_A.start, S.OMEGA_A.stop)]
         if self.consistent:
             if self.opts.orbital_frame == "osculating":
                 cols += list(range(S.ORBIT.start, S.ORBIT.stop))
             ends = np.union1d(self.tether.end_support(0), self.tether.end_support(1))
             cols += (self.layout.q_dot.start + ends).tolist()
-        return np.array(sorted(set(cols)), dtype=np.int64)
+        self._yp_columns = np.array(sorted(set(cols)), dtype=np.int64)
+        return self._yp_columns
 
     def _solve_residual(self, t: float, y: np.ndarray) -> np.ndarray:
         """``y'`` with ``R(t, y, y') = 0`` by Newton's method on y' alone (the explicit form of the residual form).
@@ -245,18 +252,26 @@ class EDTModel:
         return yp
 
     def _newton_yp(self, t: float, y: np.ndarray, lu, iterations: int = 8) -> tuple[np.ndarray, bool]:
-        """Newton iterations for y' from zero with a fixed LU of dR/dy'; converged when the step is at rounding."""
+        """Newton iterations for y' from zero with a fixed LU of dR/dy'.
+
+        Converged once the step is at rounding (below 1e-13 of the largest
+        |y'|, or no longer shrinking tenfold while below 1e-10 of it); not
+        converged if a step fails to halve (the LU is too stale).
+        """
         res = np.empty(y.size)
         yp = np.zeros(y.size)
-        for _ in range(iterations):
+        previous = np.inf
+        for k in range(iterations):
             self.residual(t, y, yp, res)
             delta = lu.solve(-res)
             yp += delta
-            if np.all(np.abs(delta) <= 1e-13 * np.abs(yp) + 1e-300):
+            size, scale = float(np.abs(delta).max()), float(np.abs(yp).max())
+            if size <= 1e-13 * scale or (k > 0 and size > 0.1 * previous and size <= 1e-10 * scale):
                 return yp, True
-        self.residual(t, y, yp, res)
-        scale = np.abs(self.tether.mass_times(yp[self.layout.q_dot])).max()
-        return yp, bool(np.abs(res).max() <= 1e-13 * max(scale, 1e-300))
+            if k > 0 and size > 0.5 * previous:
+                return yp, False
+            previous = size
+        return yp, False
 
     def _yp_matrix(self, t: float, y: np.ndarray) -> sp.csc_matrix:
         """dR/dy' at (t, y, 0): identity and mass matrix, with :attr:`yp_columns` by finite differences."""
@@ -268,20 +283,25 @@ class EDTModel:
         base_c = np.concatenate([np.arange(n_eye), n_eye + mass.col])
         base_v = np.concatenate([np.ones(n_eye), mass.data])
         keep = ~np.isin(base_c, cols)
-        rows, cols_, vals = [base_r[keep]], [base_c[keep]], [base_v[keep]]
-        yp, res, res_j = np.zeros(n), np.empty(n), np.empty(n)
-        self.residual(t, y, yp, res)
-        for j in cols:
-            step = 1e-6
-            yp[j] = step
-            self.residual(t, y, yp, res_j)
-            yp[j] = 0.0
-            d = (res_j - res) / step
-            nz = np.nonzero(d)[0]
-            rows.append(nz)
-            cols_.append(np.full(nz.size, j))
-            vals.append(d[nz])
-        return sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols_))), shape=(n, n))
+        step = 1e-6
+        D = np.empty((n, cols.size))
+        fb, ib, python_forcing = self.packed()
+        if python_forcing or not ENABLED:
+            yp, res, res_j = np.zeros(n), np.empty(n), np.empty(n)
+            self.residual(t, y, yp, res)
+            for k, j in enumerate(cols):
+                yp[j] = step
+                self.residual(t, y, yp, res_j)
+                yp[j] = 0.0
+                D[:, k] = (res_j - res) / step
+        else:
+            yp_column_differences(t, y, fb, ib, self._no_forcing, self._zero3, cols, step, D)
+            self.n_rhs += cols.size + 1
+        r, k = np.nonzero(D)
+        rows = np.concatenate([base_r[keep], r])
+        columns = np.concatenate([base_c[keep], cols[k]])
+        values = np.concatenate([base_v[keep], D[r, k]])
+        return sp.csc_matrix((values, (rows, columns)), shape=(n, n))
 
     def residual(self, t: float, y: np.ndarray, yp: np.ndarray, res: np.ndarray) -> None:
         """Implicit form ``0 = R(t, y, y')``, written into ``res`` (IDA's convention).
