@@ -112,7 +112,7 @@ class IDAIntegrator(Integrator):
 
         self.sparsity = model.jacobian_sparsity()
         self.jacobian = ColouredJacobian(model, self.sparsity)
-        self.newton = NewtonMatrix(self.jacobian.pattern, model.tether.n_q)
+        self.newton = NewtonMatrix(self.jacobian.pattern, model.tether.n_q, model.border_coordinates)
         self._J = np.zeros(self.jacobian.pattern.nnz)
         # IDA calls the compiled residual directly when the model's form allows it (physical or harmonic MMS)
         self._residual_c = residual_table(model)

@@ -229,6 +229,29 @@ def osculating_rates_from_element_rates(elements, element_rates, h, r, C_EO, w_O
 
 
 @jit
+def disturbance_from_element_rates(elements, element_rates, l, h, r, mu):
+    """a_D in F_O components from the elements' rates: Gauss's equations (7)-(12) read backwards (m/s^2).
+
+    ``a_D1 = h' / r`` with ``h' = (mu / 2h)(a' (1 - e^2) - 2 a e e')``,
+    ``a_D2 = h (I' cos u + Omega' sin I sin u) / r`` and
+    ``l a_D3 = sin(nu) (e' h - X a_D1) + cos(nu) ((nu' - h / r^2) h e + Y a_D1)``
+    with ``X = (l + r) cos(nu) + r e``, ``Y = (l + r) sin(nu)``: each a
+    combination whose weights sum in squares to one, so none is singular
+    where a single equation is (sin(nu) = 0, cos(u) = 0). Exact wherever
+    the rates are Gauss's (at the solution of the residual form).
+    """
+    a, e, inc, u, nu = elements[0], elements[1], elements[3], elements[4] + elements[5], elements[5]
+    a_dot, e_dot, raan_dot, inc_dot, nu_dot = (element_rates[0], element_rates[1], element_rates[2],
+                                                element_rates[3], element_rates[5])
+    aD1 = mu / (2.0 * h) * (a_dot * (1.0 - e * e) - 2.0 * a * e * e_dot) / r
+    aD2 = h * (inc_dot * math.cos(u) + raan_dot * math.sin(inc) * math.sin(u)) / r
+    snu, cnu = math.sin(nu), math.cos(nu)
+    X, Y = (l + r) * cnu + r * e, (l + r) * snu
+    aD3 = (snu * (e_dot * h - X * aD1) + cnu * ((nu_dot - h / (r * r)) * h * e + Y * aD1)) / l
+    return aD1, aD2, aD3
+
+
+@jit
 def end_reactions(g, yp, n_q, end_phi, end_dphi, end_mass, end_gamma, rho, mA, force_on_orbit):
     """Consistent end reactions of the discretised tether (docs/model/end-coupling.md, eqs. C4-C6).
 
@@ -601,10 +624,17 @@ def _model_consistent(t, y, yp, disc, prm, dip, f_T_O, f_L_O, has_forcing):
     The integrand is built without the uniform term T(0)/m_A, which
     :func:`residual` adds to the tether rows once the reaction is known.
 
+    The tether rows' uniform term ``-a_D int N_i ds`` takes a_D from the
+    element rates in ``y'`` (:func:`disturbance_from_element_rates`), which
+    equal Gauss's with ``a_D = R0 / m_A`` at the solution: so the tether rows
+    depend on the global states only, not on the coordinates of the first
+    element that R0 depends on, and the Newton matrix keeps a border of the
+    24 globals.
+
     Returns
     -------
     tuple
-        ``(g_dot, weighted integrand, B_L3, RL, a_D)``.
+        ``(g_dot, weighted integrand, B_L3, RL, a_D for the tether rows)``.
     """
     n_q, ends, tip, tip_row, b_ptr, b_idx, b_val, bt_ptr, bt_idx, bt_val, s, weights = disc[:12]
     end_phi, end_dphi, end_mass, end_gamma = disc[14], disc[15], disc[16], disc[17]
@@ -629,7 +659,10 @@ def _model_consistent(t, y, yp, disc, prm, dip, f_T_O, f_L_O, has_forcing):
         y, l, h, r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, R0, RL, L + w_L, w_L_dot, f_L_O, mu, mA, mB, V.vec(IA),
         V.vec(IB), pA_body, V.vec(pB), force_on_orbit, tether_torques, gravity_gradient, False,
     )
-    return g_dot, g, B_L[2], RL, a_D
+    a_D_rows = ZERO3
+    if force_on_orbit:
+        a_D_rows = V.mv(C_EO, disturbance_from_element_rates(y[0:6], yp[0:6], l, h, r, mu))
+    return g_dot, g, B_L[2], RL, a_D_rows
 
 
 @jit

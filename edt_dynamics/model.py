@@ -217,21 +217,30 @@ class EDTModel:
         """Entries of ``y'`` whose columns of dR/dy' are more than the identity and the mass matrix.
 
         The tether rows read alpha'', beta'' and omega_A' from ``y'``. With the
-        consistent coupling the end reactions add the tether accelerations in
-        the support of the end test functions (all rows: through a_D and the
-        chain) and, with ``orbital_frame: osculating``, the element rates.
+        consistent coupling they also read the element rates (their a_D, and
+        the osculating frame terms), and the global rows the tether
+        accelerations in the support of the end test functions (the reactions).
         Computed once (it depends on the configuration only).
         """
         if self._yp_columns is not None:
             return self._yp_columns
         cols = [S.ALPHA_DOT, S.BETA_DOT, *range(S.OMEGA_A.start, S.OMEGA_A.stop)]
-        if self.consistent:
-            if self.opts.orbital_frame == "osculating":
-                cols += list(range(S.ORBIT.start, S.ORBIT.stop))
+        if self.consistent:  # the element rates: the tether rows' a_D (and the osculating frame terms)
+            cols += list(range(S.ORBIT.start, S.ORBIT.stop))
             ends = np.union1d(self.tether.end_support(0), self.tether.end_support(1))
             cols += (self.layout.q_dot.start + ends).tolist()
         self._yp_columns = np.array(sorted(set(cols)), dtype=np.int64)
         return self._yp_columns
+
+    @property
+    def border_coordinates(self) -> tuple[int, ...]:
+        """Tether coordinates the structured Newton LU must keep in its border.
+
+        With the consistent coupling the tip row (B's equation, eq. 38) couples
+        to both end elements through the reactions: in the band it would span
+        the whole tether.
+        """
+        return (self.tether.tip_row,) if self.consistent else ()
 
     def _solve_residual(self, t: float, y: np.ndarray) -> np.ndarray:
         """``y'`` with ``R(t, y, y') = 0`` by Newton's method on y' alone (the explicit form of the residual form).
@@ -334,10 +343,10 @@ class EDTModel:
         ends = np.nonzero(np.any(disc.end_slopes != 0, axis=(0, 1)) | (disc.tip != 0))[0]
         start = np.nonzero(np.any(disc.end_slopes[0] != 0, axis=0))[0]
         tip_cols = np.nonzero(np.any(disc.end_slopes[1] != 0, axis=0))[0]
-        if self.consistent:  # the end reactions: fields and accelerations near each end
-            start = np.union1d(start, disc.end_support(0))
+        if self.consistent:  # the end reactions: fields and accelerations near each end, in the global rows
             tip_cols = np.union1d(tip_cols, disc.end_support(1))
-            ends = np.union1d(ends, np.union1d(start, tip_cols))
+            ends = np.union1d(ends, np.union1d(disc.end_support(0), tip_cols))
+            start = np.zeros(0, dtype=np.int64)  # the tether rows take a_D from the element rates
         # pairs of coordinates whose basis functions (any field) are both non-zero at a quadrature
         # point: ``A^T A`` for the (P, n_q) pattern A of the six fields; plus the mass matrix
         basis = sp.csr_matrix(disc.basis)

@@ -235,8 +235,9 @@ def solve(b, x, cj, n_q, n_b, kl, ku, pos, ab, piv, Sbb, spiv, WT, bi_row, bi_co
 
 
 # --------------------------------------------------------------------------- structure
-def _border_and_band(rows: np.ndarray, cols: np.ndarray, n_q: int) -> tuple[np.ndarray, np.ndarray]:
-    """Tether coordinates in the border (dense rows or columns), and the band order of the rest.
+def _border_and_band(rows: np.ndarray, cols: np.ndarray, n_q: int,
+                     forced: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Tether coordinates in the border (dense rows or columns, and ``forced``), and the band order of the rest.
 
     ``rows``, ``cols`` are the tether-tether couplings (coordinates 0..n_q-1) of
     the reduced system. The given order is kept where it is already banded
@@ -250,6 +251,7 @@ def _border_and_band(rows: np.ndarray, cols: np.ndarray, n_q: int) -> tuple[np.n
     counts = np.bincount(r, minlength=n_q)
     # dense: well above the typical coupling and over half the tether (FEM: the T(0) coordinates)
     dense = counts > max(2.0 * float(np.median(counts)), 0.5 * n_q)
+    dense[forced] = True
     interior = np.nonzero(~dense)[0]
     place = np.full(n_q, -1, dtype=np.int64)
     place[interior] = np.arange(interior.size)
@@ -277,9 +279,13 @@ class NewtonMatrix:
         CSC order is the order of the data passed to :meth:`factor`.
     n_q : int
         Number of tether coordinates (n = 24 + 2 n_q).
+    border : sequence of int, optional
+        Tether coordinates to put in the border whatever their coupling count:
+        rows that couple both ends of the tether, like the tip row with the
+        consistent end coupling (:attr:`EDTModel.border_coordinates`).
     """
 
-    def __init__(self, pattern: sp.spmatrix, n_q: int):
+    def __init__(self, pattern: sp.spmatrix, n_q: int, border=()):
         pattern = sp.csc_matrix(pattern)
         pattern.sort_indices()
         self.n_q = n_q
@@ -296,7 +302,8 @@ class NewtonMatrix:
         red_col = np.where(cols < g, cols, np.where(cols < g + n_q, cols, cols - n_q))
         m = g + n_q
         tt = keep & (red_row >= g) & (red_col >= g)
-        border_t, band_t = _border_and_band(red_row[tt] - g, red_col[tt] - g, n_q)
+        border_t, band_t = _border_and_band(red_row[tt] - g, red_col[tt] - g, n_q,
+                                            np.asarray(border, dtype=np.int64))
         self.n_b = g + border_t.size
         self.n_i = band_t.size
         # reduced position of every reduced index (globals first, then border coordinates, then band)

@@ -185,10 +185,9 @@ def _dense_pattern(model):
             support = np.any(basis[np.concatenate([k * P + np.nonzero(live)[0] for k in range(6)])] != 0, axis=0)
             support |= np.any(disc.end_mass[end] != 0, axis=0)
             ends |= support
-            if end == 0:
-                start |= support
-            else:
+            if end == 1:
                 tip |= support
+        start[:] = False  # the tether rows take a_D from the element rates, not from T(0)
     J = np.zeros((lay.size, lay.size), dtype=bool)
     glob_cols = np.zeros(lay.size, dtype=bool)
     glob_cols[:n_g] = True

@@ -57,13 +57,24 @@ def test_newton_matrix_solves_like_a_general_sparse_lu(disc):
     np.testing.assert_array_equal(in_place, x)
 
 
-def test_fem_newton_matrix_is_a_narrow_band_with_a_small_border():
-    model = EDTModel(SimulationConfig().replace(discretization={"num_elements": 32}))
-    nm = NewtonMatrix(model.jacobian_sparsity(), model.tether.n_q)
-    # the end-tension coordinates join the 24 globals in the border; the rest is a band
-    assert S.N_GLOBAL < nm.n_b <= S.N_GLOBAL + 12
+@pytest.mark.parametrize("coupling", ["consistent", "paper"])
+def test_fem_newton_matrix_is_a_narrow_band_with_a_small_border(coupling):
+    model = EDTModel(SimulationConfig().replace(discretization={"num_elements": 32},
+                                                model={"end_coupling": coupling}))
+    nm = NewtonMatrix(model.jacobian_sparsity(), model.tether.n_q, model.border_coordinates)
+    # consistent: the tip coordinate joins the 24 globals in the border; paper: the end-tension coordinates
+    if coupling == "consistent":
+        assert nm.n_b == S.N_GLOBAL + 1
+    else:
+        assert S.N_GLOBAL < nm.n_b <= S.N_GLOBAL + 12
     assert nm.n_i == model.tether.n_q - (nm.n_b - S.N_GLOBAL)
-    assert max(nm.kl, nm.ku) <= 16
+    assert max(nm.kl, nm.ku) <= 16  # the rest is a band
+
+
+def test_without_the_tip_in_the_border_the_consistent_band_spans_the_tether():
+    """Why EDTModel.border_coordinates exists: the tip row couples to both end elements."""
+    model = EDTModel(SimulationConfig().replace(discretization={"num_elements": 32}))
+    assert max(NewtonMatrix(model.jacobian_sparsity(), model.tether.n_q).kl, 0) > 16
 
 
 def test_band_lu_pivots():
@@ -183,16 +194,19 @@ def test_border_and_band_reorders_a_scrambled_band_and_keeps_a_banded_order():
     n = 60
     rows = np.concatenate([np.arange(n), np.arange(n - 1), np.arange(1, n), np.zeros(n, dtype=int)])
     cols = np.concatenate([np.arange(n), np.arange(1, n), np.arange(n - 1), np.arange(n)])  # tridiagonal + a dense row
-    border, order = _border_and_band(rows, cols, n)
+    none = np.zeros(0, dtype=np.int64)
+    border, order = _border_and_band(rows, cols, n, none)
     assert border.tolist() == [0]
     np.testing.assert_array_equal(order, np.arange(1, n))  # already banded: kept
     perm = np.random.default_rng(5).permutation(n)
-    border, order = _border_and_band(perm[rows], perm[cols], n)
+    border, order = _border_and_band(perm[rows], perm[cols], n, none)
     assert border.tolist() == [perm[0]]
     rank = np.empty(n, dtype=int)
     rank[order] = np.arange(order.size)
     inner = (rows != 0) & (cols != 0)
     assert np.abs(rank[perm[rows[inner]]] - rank[perm[cols[inner]]]).max() <= 2  # RCM found the band again
+    border, order = _border_and_band(rows, cols, n, np.array([n - 1]))  # forced into the border
+    assert border.tolist() == [0, n - 1] and n - 1 not in order
 
 
 def test_compiled_and_python_finite_differences_give_the_same_jacobian():
