@@ -1,5 +1,5 @@
 # Default edt_sim parameters: the Table 1 scenario of Ellis & Hall (2009), plus the
-# defaults that shared/paper/NOTES.md fixes where the paper is silent (orbit,
+# defaults of docs/model/paper-notes.md where the paper is silent (orbit,
 # Earth, IGRF-14 2025.0 dipole, discretisation, integrator, run settings).
 # Equal to SimulationConfig(); generated with edt_dynamics.config.dump_config.
 # The model runs the consistent end coupling and osculating frame rates (docs/model/end-coupling.md);

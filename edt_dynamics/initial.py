@@ -1,4 +1,4 @@
-"""Initial states (NOTES.md defaults): Keplerian elements, bodies aligned with F_O.
+"""Initial states (the defaults of docs/model/paper-notes.md): Keplerian elements, bodies aligned with F_O.
 
 At t = 0 both end bodies have their axes aligned with F_O and spin with the
 orbit rate about o2; the tether lies along o3 (alpha = beta = 0) at rest in

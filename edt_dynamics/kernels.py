@@ -94,7 +94,7 @@ def body_chain(r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, qA, wA, qB, wB, r_L, r_L_
     """End-body chain: eqs. (1), (3), (4) and B_L of eq. (16).
 
     With ``osculating_frame`` the orbital frame's rates get the disturbance
-    terms the paper drops (NOTES.md item 6): ``omega_ON += (r a_D2 / h) o3``
+    terms the paper drops (docs/model/paper-notes.md, item 6): ``omega_ON += (r a_D2 / h) o3``
     and ``omega_ON' += (a_D1 / r) o2``. The derivative of the o3 term needs
     ``a_D2'`` (the rate of the end tension) and is still left out.
 
@@ -538,7 +538,7 @@ def manufactured_forcing(a, lib, lib_dd, Sv, Ss, Sss, Sv_end, Ss_end, s, y_glob,
     )
     beta, ad, bd = lib[1], lib[2], lib[3]
     B_L_required = (r_L * (lib_dd[0] * math.cos(beta) - ad * bd * math.sin(beta)), r_L * lib_dd[1],
-                    r_L_ddot)  # NOTES.md item 8
+                    r_L_ddot)  # docs/model/paper-notes.md, item 8
     wd_EN = omega_dot_EN_t(wd_ON, w_ON, w_EO, lib, lib_dd[0], lib_dd[1])
     f_T_O = manufactured_tether_forcing(a, Sv, Ss, Sss, s, w_EN, wd_EN, r_A, p_A, V.add(a_D, pA_dd),
                                         V.mv(C_EN, u_N), mu_M, k_lorentz, EA, c, rho, mu, C_EO)

@@ -1,11 +1,11 @@
 """The EDT equations of motion (paper Sec. II) in explicit and residual form.
 
-Evaluation follows the explicit chain of NOTES.md item 9: the end tensions
+Evaluation follows the explicit chain of docs/model/paper-notes.md, item 9: the end tensions
 T(0, t), T(L, t) depend only on tether positions and velocities; they give
 r_A'' (eq. 1), omega_A', omega_B' (eqs. 3-4), hence p_A'', p_B'', B_L (eq. 16),
 alpha'', beta'' (eqs. 14-15) and w''(L) (eq. 38), hence omega_{E/N}'; the
 tether rows are then the weak form (46) written with the rotating-frame
-acceleration of eq. (25) assembled pointwise (NOTES.md item 5):
+acceleration of eq. (25) assembled pointwise (docs/model/paper-notes.md, item 5):
 
     M q'' = int f . N_i ds - (1/rho) int T . N_i' ds,
     f = g(R_T) - g(r_A) - T(0)/m_A - p_A'' + (i/rho) r' x B
@@ -62,7 +62,7 @@ class Frames:
         DCMs from F_O and F_N to F_E.
     omega_ON, omega_dot_ON, omega_EO, omega_EN : (3,) arrays
         omega_{O/N} and its derivative (eqs. 5-6, the paper's Keplerian
-        kinematics, NOTES.md item 6), omega_{E/O} (eq. 13), omega_{E/N}.
+        kinematics, docs/model/paper-notes.md, item 6), omega_{E/O} (eq. 13), omega_{E/N}.
     libration : (4,) array
         alpha, beta, alpha', beta' (rad, rad/s).
     """

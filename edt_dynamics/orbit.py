@@ -34,7 +34,7 @@ class OrbitKinematics:
         omega_{O/N} in F_O, eq. (5) (rad/s).
     omega_dot_ON_O : (3,) array
         Its derivative, eq. (6) (rad/s^2). Eqs. (5)-(6) are the paper's
-        Keplerian kinematics: the disturbance terms of NOTES.md item 6 are
+        Keplerian kinematics: the disturbance terms of docs/model/paper-notes.md, item 6, are
         omitted, as in the paper.
     """
 

@@ -1,7 +1,7 @@
 """Validated, frozen parameter objects for the EDT model.
 
 Every physical quantity of the paper's Table 1 and every default that
-``shared/paper/NOTES.md`` fixes lives here, in SI units unless the field name
+``docs/model/paper-notes.md`` fixes lives here, in SI units unless the field name
 says otherwise (``*_deg``, ``*_nT``). Each field carries its allowed range, its
 units and a description as dataclass metadata; the same metadata drives the
 validation below, the YAML loader (``edt_dynamics.config``) and, later, the ROS
@@ -182,7 +182,7 @@ class EndBodyParameters(Validated):
 
 @dataclass(frozen=True)
 class OrbitParameters(Validated):
-    """Initial osculating classical elements of G_A (NOTES.md defaults)."""
+    """Initial osculating classical elements of G_A (the defaults of docs/model/paper-notes.md)."""
 
     semi_major_axis: float = param(6_778_137.0, gt=6_471_200.0, lt=5e7, units="m",
                                    doc="Semi-major axis a")
@@ -207,7 +207,7 @@ class OrbitParameters(Validated):
 
 @dataclass(frozen=True)
 class EnvironmentParameters(Validated):
-    """Earth: gravity, rotation and the tilted dipole of eq. (23) (NOTES.md)."""
+    """Earth: gravity, rotation and the tilted dipole of eq. (23) (docs/model/paper-notes.md)."""
 
     mu: float = param(3.986004418e14, gt=0.0, units="m^3/s^2", doc="Gravitational parameter")
     earth_radius: float = param(6_371_200.0, gt=0.0, units="m", doc="IGRF reference radius")

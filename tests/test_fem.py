@@ -1,4 +1,4 @@
-"""Cubic Hermite elements, eqs. (61)-(66) with NOTES.md errata 1 and 3."""
+"""Cubic Hermite elements, eqs. (61)-(66) with items 1 and 3 of docs/model/paper-notes.md."""
 
 import numpy as np
 import pytest

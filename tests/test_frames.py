@@ -33,7 +33,7 @@ from edt_dynamics.frames import (
 )
 from edt_dynamics.orbit import position_velocity_N
 
-MU = 3.986004418e14  # NOTES.md
+MU = 3.986004418e14  # docs/model/paper-notes.md
 
 
 def _quat_mul(p: np.ndarray, q: np.ndarray) -> np.ndarray:
@@ -104,7 +104,7 @@ def _textbook_rv(a, e, raan, inc, argp, nu):
 
 ELEMENT_CASES = [
     # (a, e, Omega, I, omega, nu)
-    (6_778_137.0, 0.001, 0.0, math.radians(51.6), 0.0, 0.0),  # NOTES.md default orbit
+    (6_778_137.0, 0.001, 0.0, math.radians(51.6), 0.0, 0.0),  # docs/model/paper-notes.md default orbit
     (7.5e6, 0.1, 0.4, 0.9, 1.1, 2.3),
     (2.0e7, 0.3, -2.0, 2.5, 4.0, -0.7),  # retrograde
 ]

@@ -60,14 +60,14 @@ def igrf14_2025():
 
 @needs_ppigrf
 def test_default_coefficients_are_igrf14_2025(igrf14_2025):
-    # NOTES.md: dipole from IGRF degree-1 coefficients at epoch 2025.0.
+    # docs/model/paper-notes.md: dipole from IGRF degree-1 coefficients at epoch 2025.0.
     assert ENV.igrf_g10_nT == igrf14_2025[(1, 0)]
     assert ENV.igrf_g11_nT == igrf14_2025[(1, 1)]
     assert ENV.igrf_h11_nT == igrf14_2025[(1, -1)]
 
 
 def test_default_tilt_and_strength():
-    # NOTES.md: tilt about 9-10 deg; mu_M = R^3 sqrt(g10^2 + g11^2 + h11^2).
+    # docs/model/paper-notes.md: tilt about 9-10 deg; mu_M = R^3 sqrt(g10^2 + g11^2 + h11^2).
     assert 9.0 < math.degrees(DIPOLE.tilt) < 10.0
     g = math.sqrt(ENV.igrf_g10_nT**2 + ENV.igrf_g11_nT**2 + ENV.igrf_h11_nT**2) * 1e-9
     assert DIPOLE.mu_M == pytest.approx(ENV.earth_radius**3 * g, rel=1e-14)

@@ -17,9 +17,9 @@ from scipy.integrate import solve_ivp
 
 from edt_dynamics.orbit import gauss_rates, orbit_kinematics, orbital_period, position_velocity_N
 
-MU = 3.986004418e14  # m^3/s^2, NOTES.md
+MU = 3.986004418e14  # m^3/s^2, docs/model/paper-notes.md
 
-DEFAULT = np.array([6_778_137.0, 0.001, 0.0, math.radians(51.6), 0.0, 0.0])  # NOTES.md default orbit
+DEFAULT = np.array([6_778_137.0, 0.001, 0.0, math.radians(51.6), 0.0, 0.0])  # docs/model/paper-notes.md default orbit
 GENERIC = np.array([7.4e6, 0.08, 0.7, 0.9, 2.1, 1.3])  # elliptic, inclined, all angles generic
 CASES = [DEFAULT, GENERIC, np.array([1.2e7, 0.3, -1.0, 2.6, 4.0, 3.5])]
 
@@ -187,6 +187,6 @@ def test_gauss_total_nu_rate_matches_finite_difference():
 
 
 def test_orbital_period():
-    # Kepler's third law; NOTES.md default orbit: T ~ 5553.6 s (scenario.duration default).
+    # Kepler's third law; docs/model/paper-notes.md default orbit: T ~ 5553.6 s (scenario.duration default).
     assert orbital_period(DEFAULT[0], MU) == pytest.approx(2 * math.pi * math.sqrt(DEFAULT[0] ** 3 / MU))
     assert orbital_period(DEFAULT[0], MU) == pytest.approx(5553.6, abs=0.1)

@@ -1,7 +1,7 @@
 """Defaults and validation of the frozen parameter objects (edt_dynamics.parameters).
 
 Reference values: Ellis & Hall 2009, Table 1 (tether and end bodies), and
-/work/shared/paper/NOTES.md, "Defaults the paper leaves open" (orbit, Earth,
+docs/model/paper-notes.md, "Defaults the paper leaves open" (orbit, Earth,
 EA = E pi d^2 / 4 ~ 54,978 N).
 """
 
@@ -58,7 +58,7 @@ def test_vectors_are_stored_as_float_tuples():
 
 
 def test_axial_stiffness_matches_notes():
-    # NOTES.md: A = pi d^2 / 4 with d = 1 mm -> EA ~ 54,978 N.
+    # docs/model/paper-notes.md: A = pi d^2 / 4 with d = 1 mm -> EA ~ 54,978 N.
     t = TetherParameters()
     assert t.area == pytest.approx(math.pi * 1e-3**2 / 4.0, rel=1e-15)
     assert t.axial_stiffness == pytest.approx(54_978.0, abs=0.5)
@@ -67,7 +67,7 @@ def test_axial_stiffness_matches_notes():
 
 
 def test_orbit_and_environment_defaults_are_notes():
-    # NOTES.md defaults table: a = 6,778,137 m, e = 0.001, I = 51.6 deg, Omega = omega = nu = 0;
+    # docs/model/paper-notes.md defaults table: a = 6,778,137 m, e = 0.001, I = 51.6 deg, Omega = omega = nu = 0;
     # mu = 3.986004418e14, R = 6,371,200 m, Earth rate 7.2921159e-5 rad/s, Greenwich angle 0.
     o = OrbitParameters()
     assert (o.semi_major_axis, o.eccentricity, o.inclination_deg) == (6_778_137.0, 0.001, 51.6)

@@ -1,4 +1,4 @@
-"""Method of manufactured solutions (paper Sec. III, NOTES.md)."""
+"""Method of manufactured solutions (paper Sec. III, docs/model/paper-notes.md)."""
 
 from .manufactured import SOLUTIONS, ManufacturedForcing, ManufacturedSolution, amm_solution, fem_solution
 

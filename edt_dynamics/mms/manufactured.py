@@ -4,7 +4,7 @@ A manufactured solution prescribes the tether displacements as separable
 fields ``u*(s, t) = a_u(t) S_u(s)`` (likewise v, w) and the libration angles
 ``alpha*(t)``, ``beta*(t)``. The forcing is evaluated at run time from the
 current *non-tether* state (orbit, attitudes of A and B, read from y) and
-the manufactured fields' exact derivatives, as NOTES.md prescribes:
+the manufactured fields' exact derivatives, as docs/model/paper-notes.md describes:
 
 - ``f_T`` makes ``r*`` satisfy the tether equation (67) exactly;
 - ``f_L`` makes body B's equation (68) produce ``alpha*``, ``beta*`` and
@@ -13,7 +13,7 @@ the manufactured fields' exact derivatives, as NOTES.md prescribes:
 Both are vectors: they are built in the manufactured tether frame F_E* (from
 alpha*, beta*) and handed to the model in the discrete frame F_E.
 
-The FEM solution (eqs. 74-78, NOTES.md) uses a constant libration frequency
+The FEM solution (eqs. 74-78, docs/model/paper-notes.md) uses a constant libration frequency
 ``n = sqrt(mu l) / r_A^2`` taken at t = 0; any smooth solution is a valid
 manufactured solution, so freezing n only simplifies its derivatives.
 """
@@ -143,7 +143,7 @@ class ManufacturedSolution:
 
 
 def fem_solution(config, A=(50.0, 25.0, 10.0, 2 * math.pi / 180, math.pi / 180)) -> ManufacturedSolution:
-    """The FEM manufactured solution, eqs. (74)-(78) with erratum 2 of NOTES.md."""
+    """The FEM manufactured solution, eqs. (74)-(78) with item 2 of docs/model/paper-notes.md."""
     L = config.tether.length
     kin = orbit_kinematics(initial_elements(config), config.environment.mu)
     n = kin.h / kin.r**2

@@ -2,7 +2,7 @@
 
 Each refinement level runs the manufactured problem of :func:`fem_solution`
 for 2 pi s and scores u, v and w against the manufactured fields on one fixed
-grid of points in s_bar and t, the same for every level (NOTES.md).
+grid of points in s_bar and t, the same for every level (docs/model/paper-notes.md).
 """
 
 from __future__ import annotations
@@ -51,7 +51,7 @@ class ErrorGrid:
 def mms_config(base: SimulationConfig | None = None, num_elements: int = 8, quadrature: str = "gauss",
                points: int = 0, rtol: float = 1e-12, atol: float = 1e-12,
                integrator: str = "ida") -> SimulationConfig:
-    """The MMS configuration: Table 1, e = 0.01 (NOTES.md), given discretisation and tolerances.
+    """The MMS configuration: Table 1, e = 0.01 (docs/model/paper-notes.md), given discretisation and tolerances.
 
     The tension law is the paper's eq. (20) as written (no slack clipping), so
     that the manufactured forcing and the discrete model are the same law.

@@ -1,12 +1,12 @@
 """Cubic Hermite finite elements for the tether, eqs. (53)-(66).
 
 Each of the N_e uniform elements has two nodes with displacement and slope
-DOF for u, v and w. Per NOTES.md (errata 1 and 3) the third shape function is
+DOF for u, v and w. Per docs/model/paper-notes.md (items 1 and 3) the third shape function is
 ``N3 = 3 xi^2 - 2 xi^3`` and the slope DOF are physical slopes ``du/ds_bar``,
 so the slope shape functions are multiplied by the element length ell_e.
 
 Coordinate layout (node-major, so the mass matrix is banded): node k holds
-``(u, du, v, dv, w, dw)``; the boundary conditions of NOTES.md item 9 remove
+``(u, du, v, dv, w, dw)``; the boundary conditions of docs/model/paper-notes.md, item 9, remove
 u, v, w at node 0 and u, v at node N_e. What is left is ``6 N_e + 1``
 coordinates, among them ``w(L)``, whose row is replaced by eq. (38).
 """

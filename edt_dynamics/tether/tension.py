@@ -2,11 +2,11 @@
 
 The strain is computed as ``eps = e2 / (1 + |r'|)`` with
 ``e2 = u'^2 + v'^2 + w'(2 + w')`` rather than ``|r'| - 1``: both are exact,
-but the second loses about four digits to cancellation at the tiny strains of
-a 20 km tether (PERFORMANCE-NOTES.md). The strain rate is
+but the second subtracts 1 from ``|r'|`` = 1 + 1e-4 and so loses about four
+digits at the strains of a 20 km tether. The strain rate is
 ``eps_dot = tau . d(r')/dt`` with the derivative taken in any frame: the
-frame-rotation part ``omega x r'`` of NOTES.md item 10 is normal to ``tau``
-and drops out of the product.
+frame-rotation part ``omega x r'`` (docs/model/paper-notes.md, item 10) is
+normal to ``tau`` and drops out of the product.
 """
 
 from __future__ import annotations
