@@ -114,26 +114,6 @@ def _difference(t, y, yp, r0, fb, ib, no_forcing, zero3, h, hp, g_ptr, g_idx, e_
             Jyp[e] = (res[rows[e]] - r0[rows[e]]) / hp[j]
 
 
-@jit
-def yp_column_differences(t, y, fb, ib, no_forcing, zero3, cols, step, out):
-    """``out[:, k] = (R(t, y, step e_j) - R(t, y, 0)) / step`` for ``j = cols[k]``, with the packed residual.
-
-    dR/dy' in the given columns at y' = 0 (exact up to rounding where R is affine in y'); used by
-    :meth:`edt_dynamics.model.EDTModel.rhs` for the consistent coupling.
-    """
-    n = y.size
-    yp = np.zeros(n)
-    r0 = np.empty(n)
-    r1 = np.empty(n)
-    K.residual_packed(t, y, yp, r0, fb, ib, no_forcing, zero3, False)
-    for k in range(cols.size):
-        yp[cols[k]] = step
-        K.residual_packed(t, y, yp, r1, fb, ib, no_forcing, zero3, False)
-        yp[cols[k]] = 0.0
-        for i in range(n):
-            out[i, k] = (r1[i] - r0[i]) / step
-
-
 class ColouredJacobian:
     """IDA ``jacfn`` for the model's residual, filling the CSC data of ``pattern``.
 
@@ -246,12 +226,40 @@ class ColouredJacobian:
             y_pert[group] += h[group]
             self.model.residual(t, y_pert, yp, res)
             self._Jy[entries] = (res[rows[entries]] - r0[rows[entries]]) / h[cols[entries]]
+        self._yp_columns_python(t, y, yp, r0, hp, self._Jyp)
+
+    def _yp_columns_python(self, t, y, yp, r0, hp, Jyp) -> None:
+        """The differenced y' columns of dR/dy' into ``Jyp`` (CSC data), one residual per column."""
+        res, rows = self._res, self._row_of_entry
         for m, j in enumerate(self.YP_COLUMNS):
             yp_pert = yp.copy()
             yp_pert[j] += hp[j]
             self.model.residual(t, y, yp_pert, res)
             entries = self._yp_idx[self._yp_ptr[m]:self._yp_ptr[m + 1]]
-            self._Jyp[entries] = (res[rows[entries]] - r0[rows[entries]]) / hp[j]
+            Jyp[entries] = (res[rows[entries]] - r0[rows[entries]]) / hp[j]
+
+    def yp_matrix(self, t: float, y: np.ndarray, step: float = 1e-6) -> sp.csc_matrix:
+        """dR/dy' alone at (t, y, y' = 0), as a CSC matrix on the pattern (the IDA Jacobian's parts are untouched).
+
+        The constant part and the differenced y' columns of :meth:`_evaluate`,
+        with steps ``step`` (R is affine in y', so any step is exact up to
+        rounding): what :meth:`EDTModel.rhs` factors to solve the residual form.
+        """
+        yp = np.zeros(self.n)
+        r0 = np.empty(self.n)
+        self.model.residual(t, y, yp, r0)
+        hp = np.full(self.n, step)
+        Jyp = self._Jyp_const.copy()
+        fb, ib, forcing_in_python = self.model.packed()
+        if ENABLED and not forcing_in_python:
+            none = np.zeros(1, dtype=np.int64)  # no y colours: only the y' loop of _difference runs
+            _difference(t, y, yp, r0, fb, ib, self.model._no_forcing, self.model._zero3, hp, hp, none, none,
+                        none, none, self._row_of_entry, self._col_of_entry, self.YP_COLUMNS, self._yp_ptr,
+                        self._yp_idx, np.empty(0), Jyp, self._res, self._pert)
+            self.model.n_rhs += self.YP_COLUMNS.size
+        else:
+            self._yp_columns_python(t, y, yp, r0, hp, Jyp)
+        return sp.csc_matrix((Jyp, self.pattern.indices, self.pattern.indptr), shape=self.pattern.shape)
 
     def update(self, t, y, yp, res) -> None:
         """Re-evaluate the finite-difference parts if stale (IDA's setup call)."""

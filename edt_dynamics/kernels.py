@@ -113,11 +113,8 @@ def body_chain(r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, qA, wA, qB, wB, r_L, r_L_
     a_D = V.div(T0, mA) if force_on_orbit else ZERO3
     r_A_ddot = V.add(V.scale(-mu / (r * r), o3), a_D)
     if osculating_frame:
-        h = math.sqrt(V.dot(w_ON, w_ON)) * r * r
-        a_D_O = V.tmv(C_EO, a_D)
-        w_ON = V.add(w_ON, V.scale(r * a_D_O[1] / h, o3))
-        wd_ON = V.add(wd_ON, V.scale(a_D_O[0] / r, V.col(C_EO, 1)))
-        w_EN = V.add(w_ON, w_EO)
+        w_ON, wd_ON, w_EN = osculating_correction(C_EO, w_ON, wd_ON, w_EO, V.tmv(C_EO, a_D), r,
+                                                  math.sqrt(V.dot(w_ON, w_ON)) * r * r)
 
     C_EA = V.mm(C_EN, quat_to_dcm_t(qA))
     wdA = euler_rate(IA, wA, V.tmv(C_EA, r_A), V.cross(pA_body, V.tmv(C_EA, T0)), mu, gravity_gradient,
@@ -203,28 +200,20 @@ def rates_in_frames(y, l, h, r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, T0, TL, r_L
 
 
 @jit
-def osculating_rates_from_element_rates(elements, element_rates, h, r, C_EO, w_ON, wd_ON, w_EO, mu):
-    """The disturbance terms of F_O's rates (docs/model/end-coupling.md, condition 1) from the elements' rates.
+def osculating_correction(C_EO, w_ON, wd_ON, w_EO, a_D_O, r, h):
+    """F_O's rates with the disturbance terms the paper drops (docs/model/paper-notes.md, item 6).
 
-    ``omega_ON += lambda o3`` with ``lambda = r a_D2 / h = I' cos u + Omega' sin I sin u``
-    (u = omega + nu) and ``omega_ON' += (h' / r^2) o2`` with ``h' = r a_D1``
-    from ``h = sqrt(mu a (1 - e^2))``. Both are Gauss's equations (7)-(10)
-    read backwards, so they hold exactly wherever the element rates are the
-    solution's; the residual form gets them from ``y'`` instead of from the
-    end force, which with the consistent coupling depends on the tether
-    loads that these rates enter. The derivative of ``lambda`` is left out
-    (it needs the elements' second derivatives).
+    ``omega_ON += (r a_D2 / h) o3`` and ``omega_ON' += (a_D1 / r) o2`` for the
+    tether's acceleration of A in F_O components ``a_D_O``; the derivative of
+    the o3 term is left out (docs/model/end-coupling.md, condition 1).
 
     Returns
     -------
     tuple
         ``(omega_ON, omega_dot_ON, omega_EN)`` (rad/s, rad/s^2, rad/s), F_E tuples.
     """
-    a, e, inc, u = elements[0], elements[1], elements[3], elements[4] + elements[5]
-    h_dot = mu / (2.0 * h) * (element_rates[0] * (1.0 - e * e) - 2.0 * a * e * element_rates[1])
-    lam = element_rates[3] * math.cos(u) + element_rates[2] * math.sin(inc) * math.sin(u)
-    w_ON = V.add(w_ON, V.scale(lam, V.col(C_EO, 2)))
-    wd_ON = V.add(wd_ON, V.scale(h_dot / (r * r), V.col(C_EO, 1)))
+    w_ON = V.add(w_ON, V.scale(r * a_D_O[1] / h, V.col(C_EO, 2)))
+    wd_ON = V.add(wd_ON, V.scale(a_D_O[0] / r, V.col(C_EO, 1)))
     return w_ON, wd_ON, V.add(w_ON, w_EO)
 
 
@@ -619,8 +608,8 @@ def _model_consistent(t, y, yp, disc, prm, dip, f_T_O, f_L_O, has_forcing):
 
     The end forces are the reactions of :func:`end_reactions`, which contain
     the tether accelerations, so everything is evaluated from ``(y, y')``:
-    alpha'', beta'', omega_A' and q'' come from ``y'``, and so do the
-    osculating frame terms (:func:`osculating_rates_from_element_rates`).
+    alpha'', beta'', omega_A' and q'' come from ``y'``, and so does the a_D
+    of the osculating frame terms (:func:`osculating_correction`).
     The integrand is built without the uniform term T(0)/m_A, which
     :func:`residual` adds to the tether rows once the reaction is known.
 
@@ -642,8 +631,9 @@ def _model_consistent(t, y, yp, disc, prm, dip, f_T_O, f_L_O, has_forcing):
     mu_M, u_ECEF, rot_rate, greenwich, current = dip
     w_L, w_L_dot = _dense_row(tip, y, n_q)
     l, h, r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN = frames_t(y[0:6], y[20:24], mu)
+    a_D_O = disturbance_from_element_rates(y[0:6], yp[0:6], l, h, r, mu)  # = R0 / m_A at the solution
     if osc:
-        w_ON, wd_ON, w_EN = osculating_rates_from_element_rates(y[0:6], yp[0:6], h, r, C_EO, w_ON, wd_ON, w_EO, mu)
+        w_ON, wd_ON, w_EN = osculating_correction(C_EO, w_ON, wd_ON, w_EO, a_D_O, r, h)
     wd_EN = omega_dot_EN_t(wd_ON, w_ON, w_EO, y[20:24], yp[22], yp[23])
     pA_body = V.vec(pA)
     C_EA = V.mm(C_EN, quat_to_dcm_t((y[6], y[7], y[8], y[9])))
@@ -659,10 +649,7 @@ def _model_consistent(t, y, yp, disc, prm, dip, f_T_O, f_L_O, has_forcing):
         y, l, h, r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, R0, RL, L + w_L, w_L_dot, f_L_O, mu, mA, mB, V.vec(IA),
         V.vec(IB), pA_body, V.vec(pB), force_on_orbit, tether_torques, gravity_gradient, False,
     )
-    a_D_rows = ZERO3
-    if force_on_orbit:
-        a_D_rows = V.mv(C_EO, disturbance_from_element_rates(y[0:6], yp[0:6], l, h, r, mu))
-    return g_dot, g, B_L[2], RL, a_D_rows
+    return g_dot, g, B_L[2], RL, V.mv(C_EO, a_D_O) if force_on_orbit else ZERO3
 
 
 @jit

@@ -30,8 +30,7 @@ import scipy.sparse.linalg as spla
 
 from . import kernels as K
 from . import state as S
-from ._jit import ENABLED
-from .jacobian import yp_column_differences
+from .jacobian import ColouredJacobian
 from .magnetic import Dipole
 from .parameters import SimulationConfig
 from .tether import amm, fem
@@ -136,6 +135,7 @@ class EDTModel:
         self._packed = None  # (fb, ib, forcing in Python): see _pack
         self._yp_lu = None  # LU of dR/dy' kept by _solve_residual
         self._yp_columns = None  # see yp_columns
+        self._yp_jacobian = None  # the finite differences of dR/dy' for _solve_residual
 
     @property
     def forcing(self):
@@ -283,34 +283,10 @@ class EDTModel:
         return yp, False
 
     def _yp_matrix(self, t: float, y: np.ndarray) -> sp.csc_matrix:
-        """dR/dy' at (t, y, 0): identity and mass matrix, with :attr:`yp_columns` by finite differences."""
-        n, lay = self.layout.size, self.layout
-        cols = self.yp_columns
-        n_eye = S.N_GLOBAL + lay.n_q
-        mass = sp.coo_matrix(self.tether.mass)
-        base_r = np.concatenate([np.arange(n_eye), n_eye + mass.row])
-        base_c = np.concatenate([np.arange(n_eye), n_eye + mass.col])
-        base_v = np.concatenate([np.ones(n_eye), mass.data])
-        keep = ~np.isin(base_c, cols)
-        step = 1e-6
-        D = np.empty((n, cols.size))
-        fb, ib, python_forcing = self.packed()
-        if python_forcing or not ENABLED:
-            yp, res, res_j = np.zeros(n), np.empty(n), np.empty(n)
-            self.residual(t, y, yp, res)
-            for k, j in enumerate(cols):
-                yp[j] = step
-                self.residual(t, y, yp, res_j)
-                yp[j] = 0.0
-                D[:, k] = (res_j - res) / step
-        else:
-            yp_column_differences(t, y, fb, ib, self._no_forcing, self._zero3, cols, step, D)
-            self.n_rhs += cols.size + 1
-        r, k = np.nonzero(D)
-        rows = np.concatenate([base_r[keep], r])
-        columns = np.concatenate([base_c[keep], cols[k]])
-        values = np.concatenate([base_v[keep], D[r, k]])
-        return sp.csc_matrix((values, (rows, columns)), shape=(n, n))
+        """dR/dy' at (t, y): :meth:`ColouredJacobian.yp_matrix` on this model's pattern (built once)."""
+        if self._yp_jacobian is None:
+            self._yp_jacobian = ColouredJacobian(self, self.jacobian_sparsity())
+        return self._yp_jacobian.yp_matrix(t, y)
 
     def residual(self, t: float, y: np.ndarray, yp: np.ndarray, res: np.ndarray) -> None:
         """Implicit form ``0 = R(t, y, y')``, written into ``res`` (IDA's convention).

@@ -74,6 +74,7 @@ class EDTSimNode(Node):
         self.done = False
         self.left_physics = False  # a health error ended the run (health.policy: stop)
         self._health_reported = ("ok", ())
+        self._resets = 0
         self._last_cmd_t = 0.0
         self._timed_out = False
         self._ticks = 0
@@ -356,8 +357,6 @@ class EDTSimNode(Node):
         record.update({("min_" if k == "tension_min" else "max_") + k: f"{v:.6g}"
                        for k, v in summary["extremes"].items()})
         return record
-
-    _resets = 0
 
 
 def _param_name(err: Exception) -> str:

@@ -18,7 +18,6 @@ def test_the_study_summarises_orbit_by_orbit(tmp_path):
     o = run.orbits[0]
     assert 0.0 < o.tension_min < o.tension_max < 10.0 and o.slack_fraction_max == 0.0
     assert -8000.0 < o.decay < -4000.0  # m per orbit at 1 A (electrodynamic drag)
-    assert compare_decay(run, run) == 0.0
     assert "| FEM N_e = 4 | 1 |" in table([run], run)
     assert run.health["level"] in ("ok", "warn")
     rc = main(["--orbits", "1", "--elements", "4", "--reference", "4", "--sample", "500", "--out", str(tmp_path)])

@@ -250,8 +250,13 @@ class TetherDiscretisation:
         self.end_phi, self.end_dphi = (np.ascontiguousarray(a) for a in self.end_functions(self.s))
         points, w = self.exact_rule
         phi_x, _ = self.end_functions(points)
-        fields = self.evaluator(points).toarray().reshape(6, points.size, self.n_q)[:3]  # u, v, w: (3, n, n_q)
-        self.end_mass = np.einsum("ekp,kpj->ekj", phi_x * w, fields)
+        fields = sp.csr_matrix(self.evaluator(points))  # sparse: a dense copy is ~1 GB at N_e = 1024
+        n = points.size
+        self.end_mass = np.empty((2, 3, self.n_q))
+        for k in range(3):  # u, v, w rows of the field map
+            field_T = fields[k * n:(k + 1) * n].T
+            for end in range(2):
+                self.end_mass[end, k] = field_T @ (phi_x[end, k] * w)
         self.end_gamma = (phi_x * w).sum(axis=2)
         P = self.n_points
         uniform = np.zeros((6 * P, 3))
