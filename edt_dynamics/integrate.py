@@ -22,7 +22,6 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.integrate import BDF, Radau
 
-from .jacobian import ColouredJacobian
 from .newton_matrix import NewtonMatrix
 from .residual_callback import repack, residual_table
 from .sundials import IDASolver
@@ -111,7 +110,9 @@ class IDAIntegrator(Integrator):
         super().__init__(model, rtol, atol, max_step)
 
         self.sparsity = model.jacobian_sparsity()
-        self.jacobian = ColouredJacobian(model, self.sparsity)
+        self.jacobian = model.coloured_jacobian()
+        self.jacobian.reset()
+        self._njev0 = self.jacobian.n_evaluations  # the model's Jacobian may have served an earlier integrator
         self.newton = NewtonMatrix(self.jacobian.pattern, model.tether.n_q, model.border_coordinates)
         self._J = np.zeros(self.jacobian.pattern.nnz)
         # IDA calls the compiled residual directly when the model's form allows it (physical or harmonic MMS)
@@ -136,7 +137,7 @@ class IDAIntegrator(Integrator):
 
     def _collect(self) -> None:
         self.work.nfev = self.model.n_rhs - self._n_rhs0 + self._nres0 + self._ida_residuals()
-        self.work.njev = self.jacobian.n_evaluations
+        self.work.njev = self.jacobian.n_evaluations - self._njev0
         self.work.nsteps = self._nsteps0 + self._solver.counter("NumSteps")
 
     def restart(self, t: float, y: np.ndarray) -> None:

@@ -261,6 +261,11 @@ class ColouredJacobian:
             self._yp_columns_python(t, y, yp, r0, hp, Jyp)
         return sp.csc_matrix((Jyp, self.pattern.indices, self.pattern.indptr), shape=self.pattern.shape)
 
+    def reset(self) -> None:
+        """Forget the finite-difference parts (a new integration): the next :meth:`update` re-evaluates them."""
+        self._age = None
+        self._last_t = None
+
     def update(self, t, y, yp, res) -> None:
         """Re-evaluate the finite-difference parts if stale (IDA's setup call)."""
         retry = self._last_t is not None and t == self._last_t

@@ -135,7 +135,8 @@ class EDTModel:
         self._packed = None  # (fb, ib, forcing in Python): see _pack
         self._yp_lu = None  # LU of dR/dy' kept by _solve_residual
         self._yp_columns = None  # see yp_columns
-        self._yp_jacobian = None  # the finite differences of dR/dy' for _solve_residual
+        self._jacobian = None  # see coloured_jacobian
+        self._sparsity = None  # see jacobian_sparsity
 
     @property
     def forcing(self):
@@ -283,10 +284,18 @@ class EDTModel:
         return yp, False
 
     def _yp_matrix(self, t: float, y: np.ndarray) -> sp.csc_matrix:
-        """dR/dy' at (t, y): :meth:`ColouredJacobian.yp_matrix` on this model's pattern (built once)."""
-        if self._yp_jacobian is None:
-            self._yp_jacobian = ColouredJacobian(self, self.jacobian_sparsity())
-        return self._yp_jacobian.yp_matrix(t, y)
+        """dR/dy' at (t, y): :meth:`ColouredJacobian.yp_matrix` of :meth:`coloured_jacobian`."""
+        return self.coloured_jacobian().yp_matrix(t, y)
+
+    def coloured_jacobian(self) -> ColouredJacobian:
+        """The finite-difference Jacobian on this model's pattern (built once: colouring it is the costly part).
+
+        Shared by the explicit solve (its dR/dy') and the implicit
+        integrator, which calls :meth:`ColouredJacobian.reset` when it starts.
+        """
+        if self._jacobian is None:
+            self._jacobian = ColouredJacobian(self, self.jacobian_sparsity())
+        return self._jacobian
 
     def residual(self, t: float, y: np.ndarray, yp: np.ndarray, res: np.ndarray) -> None:
         """Implicit form ``0 = R(t, y, y')``, written into ``res`` (IDA's convention).
@@ -311,8 +320,14 @@ class EDTModel:
         Global rows (and the boundary-condition row) couple to all globals and
         to the tether coordinates of the end tensions and w(L); tether rows
         couple to their neighbours through shared elements, to all globals,
-        and to the coordinates of T(0, t) (through r_A'').
+        and to the coordinates of T(0, t) (through r_A''). Built once; the
+        matrix returned is shared, not to be modified.
         """
+        if self._sparsity is None:
+            self._sparsity = self._sparsity_pattern()
+        return self._sparsity
+
+    def _sparsity_pattern(self) -> sp.csc_matrix:
         disc, n_g = self.tether, S.N_GLOBAL
         N, n_q, P = self.layout.size, disc.n_q, disc.n_points
         q0, qd0 = self.layout.q.start, self.layout.q_dot.start

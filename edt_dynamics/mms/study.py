@@ -106,13 +106,37 @@ def rms_errors(solution, times: np.ndarray, s: np.ndarray, displacements: np.nda
     dict
         ``{"u": rms, "v": rms, "w": rms}`` (m).
     """
-    exact = solution.displacement_history(times, s)
-    rms = np.sqrt(np.sum((np.asarray(displacements) - exact) ** 2, axis=(0, 2)) / (s.size * len(times)))
+    return _rms(solution.displacement_history(times, s), displacements)
+
+
+def _rms(exact: np.ndarray, displacements: np.ndarray) -> dict:
+    n_t, _, n_s = exact.shape
+    rms = np.sqrt(np.sum((np.asarray(displacements) - exact) ** 2, axis=(0, 2)) / (n_s * n_t))
     return dict(zip(COMPONENTS, rms.tolist(), strict=True))
 
 
-def run_level(config: SimulationConfig, grid: ErrorGrid = ErrorGrid()) -> LevelResult:
-    """Run one manufactured-solution problem and score it on ``grid``."""
+@dataclass(frozen=True)
+class GridReference:
+    """The manufactured solution on the error grid: u*, v*, w* ``(n_t, 3, n_s)`` and alpha*, beta* ``(n_t, 2)``.
+
+    The same for every level of a study (the solution depends on the
+    configuration's tether and orbit, not on the mesh): sampled once.
+    """
+
+    displacements: np.ndarray
+    libration: np.ndarray
+
+    @classmethod
+    def sample(cls, config: SimulationConfig, grid: ErrorGrid) -> GridReference:
+        solution, times = fem_solution(config), grid.t()
+        return cls(solution.displacement_history(times, grid.s(config.tether.length)),
+                   np.array([solution.libration(t)[0][0:2] for t in times]))
+
+
+def run_level(config: SimulationConfig, grid: ErrorGrid = ErrorGrid(),
+              reference: GridReference | None = None) -> LevelResult:
+    """Run one manufactured-solution problem and score it on ``grid`` (``reference``: its samples, if known)."""
+    reference = reference or GridReference.sample(config, grid)
     solution = fem_solution(config)
     forcing = ManufacturedForcing(solution)
     sim = Simulation(config, forcing=forcing, y0=solution.initial_state)
@@ -122,13 +146,12 @@ def run_level(config: SimulationConfig, grid: ErrorGrid = ErrorGrid()) -> LevelR
     lay, tether = sim.model.layout, sim.model.tether
     s = grid.s(config.tether.length)
     numeric = tether.evaluate(s, traj.y[:, lay.q].T)[0:3].transpose(2, 0, 1)  # (n_t, 3, n_s), one product
-    exact_lib = np.array([solution.libration(tk)[0][0:2] for tk in traj.t])  # alpha*, beta* at the grid times
-    lib = np.max(np.abs(traj.y[:, S.LIBRATION] - exact_lib), axis=0, initial=0.0)
+    lib = np.max(np.abs(traj.y[:, S.LIBRATION] - reference.libration), axis=0, initial=0.0)
     work = dict(traj.work)
     work["wall_s"] = wall
     return LevelResult(
         num_elements=config.discretization.num_elements,
-        error=rms_errors(solution, traj.t, s, numeric),
+        error=_rms(reference.displacements, numeric),
         libration_error=dict(alpha=float(lib[0]), beta=float(lib[1])),
         work=work,
     )
@@ -145,8 +168,7 @@ def observed_orders(elements: list[int], errors: list[float]) -> tuple[list, lis
 
 
 def _run_level_args(args):
-    config, grid = args
-    return run_level(config, grid)
+    return run_level(*args)
 
 
 def fem_study(elements: list[int], base: SimulationConfig | None = None, quadrature: str = "gauss",
@@ -167,16 +189,17 @@ def fem_study(elements: list[int], base: SimulationConfig | None = None, quadrat
     elements = sorted(int(n) for n in elements)
     configs = [mms_config(base, n, quadrature, points, rtol, atol, integrator) for n in elements]
     start = time.perf_counter()
+    reference = GridReference.sample(configs[0], grid)
     results: list[LevelResult] = []
     if jobs > 1:
         with ProcessPoolExecutor(max_workers=jobs) as pool:
-            for res in pool.map(_run_level_args, [(c, grid) for c in configs]):
+            for res in pool.map(_run_level_args, [(c, grid, reference) for c in configs]):
                 results.append(res)
                 if progress:
                     progress(res)
     else:
         for c in configs:
-            res = run_level(c, grid)
+            res = run_level(c, grid, reference)
             results.append(res)
             if progress:
                 progress(res)

@@ -235,9 +235,9 @@ class TetherDiscretisation:
     _basis: _CSR = field(default=None, repr=False)
     _mass: _CSR = field(default=None, repr=False)
     _eval_cache: dict = field(default_factory=dict, repr=False)
+    _support: dict = field(default_factory=dict, repr=False)
 
     def __post_init__(self) -> None:
-        self._lu = spla.splu(sp.csc_matrix(self.mass))
         self._basis = _CSR(self.basis)
         self._basis_T = _CSR(self.basis.T if self.test is None else self.test)
         if self.end_test is None:
@@ -266,7 +266,12 @@ class TetherDiscretisation:
         self.gamma = np.ascontiguousarray(sp.csr_matrix(test) @ uniform)
 
     def end_support(self, end: int) -> np.ndarray:
-        """Coordinates the reaction at ``end`` (0: s = 0, 1: s = L) depends on."""
+        """Coordinates the reaction at ``end`` (0: s = 0, 1: s = L) depends on (computed once)."""
+        if end not in self._support:
+            self._support[end] = self._end_support(end)
+        return self._support[end]
+
+    def _end_support(self, end: int) -> np.ndarray:
         in_mass = np.any(self.end_mass[end] != 0.0, axis=0)
         at = np.any((self.end_phi[end] != 0.0) | (self.end_dphi[end] != 0.0), axis=0)  # (P,) points used
         B = sp.csr_matrix(self.basis)
@@ -306,7 +311,9 @@ class TetherDiscretisation:
         return self._mass @ x
 
     def solve_mass(self, rhs: np.ndarray) -> np.ndarray:
-        """Solve ``mass @ x = rhs``."""
+        """Solve ``mass @ x = rhs`` (the LU is built at the first call: the residual form never needs it)."""
+        if self._lu is None:
+            self._lu = spla.splu(sp.csc_matrix(self.mass))
         return self._lu.solve(rhs)
 
     def evaluate(self, s_points: np.ndarray, q: np.ndarray) -> np.ndarray:
