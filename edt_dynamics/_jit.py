@@ -1,7 +1,11 @@
 """The one place that configures numba for the compiled kernels.
 
 ``jit`` compiles with ``cache=True`` (compiled code is kept in ``__pycache__``,
-so only the first run on a machine pays the compile time) and ``nogil``.
+so only the first run on a machine pays the compile time), ``nogil`` and
+numpy's error model: a float division by zero gives inf or nan instead of
+raising (the check on every division costs about a tenth of a residual, and
+an exception cannot leave a C callback anyway; a non-finite residual makes
+IDA cut its step and, if it persists, fail with a named flag).
 ``jit_reassociate`` also lets LLVM reorder sums (and fuse multiply-adds) so
 that dot products vectorise: only for the Newton solve, whose rounding does
 not reach the solution (IDA's error test decides the accuracy), never for
@@ -24,5 +28,5 @@ if not ENABLED:
 else:
     from numba import njit
 
-    jit = njit(cache=True, nogil=True)
-    jit_reassociate = njit(cache=True, nogil=True, fastmath={"reassoc", "contract", "nsz"})
+    jit = njit(cache=True, nogil=True, error_model="numpy")
+    jit_reassociate = njit(cache=True, nogil=True, error_model="numpy", fastmath={"reassoc", "contract", "nsz"})
