@@ -25,9 +25,10 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from . import kernels as K
 from . import state as S
+from ._ccall import call_residual
 from ._jit import ENABLED, jit
+from .residual_callback import TABLE, repack
 
 
 def colour_columns(pattern: sp.csc_matrix) -> np.ndarray:
@@ -92,15 +93,19 @@ def _flatten(groups: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
 
 
 @jit
-def _difference(t, y, yp, r0, fb, ib, no_forcing, zero3, h, hp, g_ptr, g_idx, e_ptr, e_idx, rows, cols,
+def _difference(t, y, yp, r0, plain, table, h, hp, g_ptr, g_idx, e_ptr, e_idx, rows, cols,
                 yp_cols, yp_ptr, yp_idx, Jy, Jyp, res, pert):
-    """The loop of :meth:`ColouredJacobian._evaluate` over colours and y' columns, with the packed residual."""
+    """The loop of :meth:`ColouredJacobian._evaluate` over colours and y' columns.
+
+    The residual is the model's plain C residual at address ``plain`` with its
+    ``table`` (:mod:`edt_dynamics.residual_callback`), whichever model it is.
+    """
     for c in range(g_ptr.size - 1):
         pert[:] = y
         for k in range(g_ptr[c], g_ptr[c + 1]):
             j = g_idx[k]
             pert[j] += h[j]
-        K.residual_packed(t, pert, yp, res, fb, ib, no_forcing, zero3, False)
+        call_residual(plain, t, pert, yp, res, table)
         for k in range(e_ptr[c], e_ptr[c + 1]):
             e = e_idx[k]
             Jy[e] = (res[rows[e]] - r0[rows[e]]) / h[cols[e]]
@@ -108,7 +113,7 @@ def _difference(t, y, yp, r0, fb, ib, no_forcing, zero3, h, hp, g_ptr, g_idx, e_
         j = yp_cols[m]
         pert[:] = yp
         pert[j] += hp[j]
-        K.residual_packed(t, y, pert, res, fb, ib, no_forcing, zero3, False)
+        call_residual(plain, t, y, pert, res, table)
         for k in range(yp_ptr[m], yp_ptr[m + 1]):
             e = yp_idx[k]
             Jyp[e] = (res[rows[e]] - r0[rows[e]]) / hp[j]
@@ -150,6 +155,8 @@ class ColouredJacobian:
         self.n_evaluations = 0  # finite-difference Jacobian evaluations
         self._res = np.zeros(self.n)
         self._pert = np.zeros(self.n)
+        self._table = np.zeros(len(TABLE), dtype=np.int64)  # see _c_table
+        self._table_keep = None
         # the same groups and entries as flat CSR-like arrays, for the compiled evaluation
         self._g_ptr, self._g_idx = _flatten(self._groups)
         self._e_ptr, self._e_idx = _flatten(self._entries)
@@ -208,9 +215,8 @@ class ColouredJacobian:
         """
         h, hp = self._step(y), self._step(yp)
         self._Jyp[:] = self._Jyp_const
-        fb, ib, forcing_in_python = self.model.packed()
-        if ENABLED and not forcing_in_python:
-            _difference(t, y, yp, r0, fb, ib, self.model._no_forcing, self.model._zero3, h, hp, self._g_ptr,
+        if self._c_table():
+            _difference(t, y, yp, r0, self._table[0], self._table.ctypes.data, h, hp, self._g_ptr,
                         self._g_idx, self._e_ptr, self._e_idx, self._row_of_entry, self._col_of_entry,
                         self.YP_COLUMNS, self._yp_ptr, self._yp_idx, self._Jy, self._Jyp, self._res, self._pert)
             self.model.n_rhs += self.n_colours + self.YP_COLUMNS.size
@@ -250,16 +256,23 @@ class ColouredJacobian:
         self.model.residual(t, y, yp, r0)
         hp = np.full(self.n, step)
         Jyp = self._Jyp_const.copy()
-        fb, ib, forcing_in_python = self.model.packed()
-        if ENABLED and not forcing_in_python:
+        if self._c_table():
             none = np.zeros(1, dtype=np.int64)  # no y colours: only the y' loop of _difference runs
-            _difference(t, y, yp, r0, fb, ib, self.model._no_forcing, self.model._zero3, hp, hp, none, none,
+            _difference(t, y, yp, r0, self._table[0], self._table.ctypes.data, hp, hp, none, none,
                         none, none, self._row_of_entry, self._col_of_entry, self.YP_COLUMNS, self._yp_ptr,
                         self._yp_idx, np.empty(0), Jyp, self._res, self._pert)
             self.model.n_rhs += self.YP_COLUMNS.size
         else:
             self._yp_columns_python(t, y, yp, r0, hp, Jyp)
         return sp.csc_matrix((Jyp, self.pattern.indices, self.pattern.indptr), shape=self.pattern.shape)
+
+    def _c_table(self) -> bool:
+        """Refresh the C residual's table (:func:`edt_dynamics.residual_callback.repack`); False if there is none.
+
+        Refreshed at every evaluation: the model's arrays are rebuilt if its forcing is replaced.
+        """
+        self._table_keep = repack(self.model, self._table) if ENABLED else None
+        return self._table_keep is not None
 
     def reset(self) -> None:
         """Forget the finite-difference parts (a new integration): the next :meth:`update` re-evaluates them."""

@@ -18,6 +18,8 @@ import math
 
 import numpy as np
 
+from . import records as R
+from . import state as S
 from . import vec3 as V
 from ._jit import jit
 from .frames import C_EO_t, omega_EO_t, quat_rate_t, quat_to_dcm_t, rot3_t
@@ -88,10 +90,9 @@ def attachment_acceleration(C_EX, w_dot, w, p_body):
 
 
 @jit
-def body_chain(r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, qA, wA, qB, wB, r_L, r_L_dot, T0, TL,
-               mu, mA, mB, IA, IB, pA_body, pB_body, force_on_orbit, tether_torques, gravity_gradient,
+def body_chain(r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, qA, wA, qB, wB, r_L, r_L_dot, T0, TL, p,
                osculating_frame):
-    """End-body chain: eqs. (1), (3), (4) and B_L of eq. (16).
+    """End-body chain: eqs. (1), (3), (4) and B_L of eq. (16), for the parameters ``p`` (:data:`ModelParams`).
 
     With ``osculating_frame`` the orbital frame's rates get the disturbance
     terms the paper drops (docs/model/paper-notes.md, item 6): ``omega_ON += (r a_D2 / h) o3``
@@ -108,17 +109,19 @@ def body_chain(r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, qA, wA, qB, wB, r_L, r_L_
         (m/s^2), G_B position (m), B_L (m/s^2), and the frame rates used;
         all tuples.
     """
+    mu, mB = p.mu, p.mB
+    IA, IB, pA_body, pB_body = V.vec(p.IA), V.vec(p.IB), V.vec(p.pA), V.vec(p.pB)
     o3 = V.col(C_EO, 2)
     r_A = V.scale(r, o3)
-    a_D = V.div(T0, mA) if force_on_orbit else ZERO3
+    a_D = V.div(T0, p.mA) if p.force_on_orbit else ZERO3
     r_A_ddot = V.add(V.scale(-mu / (r * r), o3), a_D)
     if osculating_frame:
         w_ON, wd_ON, w_EN = osculating_correction(C_EO, w_ON, wd_ON, w_EO, V.tmv(C_EO, a_D), r,
                                                   math.sqrt(V.dot(w_ON, w_ON)) * r * r)
 
     C_EA = V.mm(C_EN, quat_to_dcm_t(qA))
-    wdA = euler_rate(IA, wA, V.tmv(C_EA, r_A), V.cross(pA_body, V.tmv(C_EA, T0)), mu, gravity_gradient,
-                     tether_torques)
+    wdA = euler_rate(IA, wA, V.tmv(C_EA, r_A), V.cross(pA_body, V.tmv(C_EA, T0)), mu, p.gravity_gradient,
+                     p.tether_torques)
     p_A = V.mv(C_EA, pA_body)
     pA_dd = attachment_acceleration(C_EA, wdA, wA, pA_body)
 
@@ -126,7 +129,7 @@ def body_chain(r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, qA, wA, qB, wB, r_L, r_L_
     r_B = V.sub(V.add(r_A, p_A), V.mv(C_EB, pB_body))
     r_B = (r_B[0], r_B[1], r_B[2] + r_L)
     wdB = euler_rate(IB, wB, V.tmv(C_EB, r_B), V.scale(-1.0, V.cross(pB_body, V.tmv(C_EB, TL))), mu,
-                     gravity_gradient, tether_torques)
+                     p.gravity_gradient, p.tether_torques)
     pB_dd = attachment_acceleration(C_EB, wdB, wB, pB_body)
 
     # eq. (16), term by term in the paper's order
@@ -149,8 +152,7 @@ def end_tensions(slope0, slopeL, rate0, rateL, EA, c, slack):
 
 
 @jit
-def global_rates(y, T0, TL, r_L, r_L_dot, f_L_O, mu, mA, mB, IA, IB, pA_body, pB_body, force_on_orbit,
-                 tether_torques, gravity_gradient, osculating_frame):
+def global_rates(y, T0, TL, r_L, r_L_dot, f_L_O, p):
     """Derivatives of the 24 global states and what the tether rows need from the chain.
 
     Parameters
@@ -164,7 +166,8 @@ def global_rates(y, T0, TL, r_L, r_L_dot, f_L_O, mu, mA, mB, IA, IB, pA_body, pB
     r_L, r_L_dot : float
         L + w(L, t) and its rate (m, m/s).
     f_L_O : (3,) array
-        Manufactured forcing f_L / m_B in F_O (zero for the physical model) (m/s^2).
+        Extra specific force on B in F_O (the manufactured f_L / m_B; zero for the physical model) (m/s^2).
+    p : ModelParams
 
     Returns
     -------
@@ -172,30 +175,28 @@ def global_rates(y, T0, TL, r_L, r_L_dot, f_L_O, mu, mA, mB, IA, IB, pA_body, pB
         ``(g_dot, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, r_A, a_D, C_EA, p_A, B_L)``:
         g_dot a (24,) array, the rest tuples.
     """
-    l, h, r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN = frames_t(y[0:6], y[20:24], mu)
-    return rates_in_frames(y, l, h, r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, T0, TL, r_L, r_L_dot, f_L_O, mu,
-                           mA, mB, IA, IB, pA_body, pB_body, force_on_orbit, tether_torques, gravity_gradient,
-                           osculating_frame)
+    l, h, r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN = frames_t(y[S.ORBIT], y[S.LIBRATION_STATE], p.mu)
+    return rates_in_frames(y, l, h, r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, T0, TL, r_L, r_L_dot, f_L_O, p,
+                           p.osculating_frame)
 
 
 @jit
-def rates_in_frames(y, l, h, r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, T0, TL, r_L, r_L_dot, f_L_O, mu, mA, mB,
-                    IA, IB, pA_body, pB_body, force_on_orbit, tether_torques, gravity_gradient, osculating_frame):
+def rates_in_frames(y, l, h, r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, T0, TL, r_L, r_L_dot, f_L_O, p,
+                    osculating_frame):
     """:func:`global_rates` for frames already evaluated (``frames_t``'s outputs)."""
     r_A, a_D, wdA, wdB, C_EA, p_A, pA_dd, r_B, B_L, w_ON, wd_ON, w_EN = body_chain(
-        r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, y[6:10], y[10:13], y[13:17], y[17:20], r_L, r_L_dot, T0, TL,
-        mu, mA, mB, IA, IB, pA_body, pB_body, force_on_orbit, tether_torques, gravity_gradient,
-        osculating_frame,
+        r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, y[S.QUAT_A], y[S.OMEGA_A], y[S.QUAT_B], y[S.OMEGA_B], r_L,
+        r_L_dot, T0, TL, p, osculating_frame,
     )
     B_L = V.add(B_L, V.mv(C_EO, f_L_O))
-    g = np.empty(24)
-    g[0], g[1], g[2], g[3], g[4], g[5] = gauss_equations_t(y[0:6], V.tmv(C_EO, a_D), l, h, r)
-    g[6], g[7], g[8], g[9] = quat_rate_t(y[6:10], y[10:13])
+    g = np.empty(S.N_GLOBAL)
+    g[0], g[1], g[2], g[3], g[4], g[5] = gauss_equations_t(y[S.ORBIT], V.tmv(C_EO, a_D), l, h, r)
+    g[6], g[7], g[8], g[9] = quat_rate_t(y[S.QUAT_A], y[S.OMEGA_A])
     g[10], g[11], g[12] = wdA
-    g[13], g[14], g[15], g[16] = quat_rate_t(y[13:17], y[17:20])
+    g[13], g[14], g[15], g[16] = quat_rate_t(y[S.QUAT_B], y[S.OMEGA_B])
     g[17], g[18], g[19] = wdB
-    g[20], g[21] = y[22], y[23]
-    g[22], g[23] = libration_accelerations(y[20:24], r_L, B_L)
+    g[20], g[21] = y[S.ALPHA_DOT], y[S.BETA_DOT]
+    g[22], g[23] = libration_accelerations(y[S.LIBRATION_STATE], r_L, B_L)
     return g, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, r_A, a_D, C_EA, p_A, B_L
 
 
@@ -241,7 +242,7 @@ def disturbance_from_element_rates(elements, element_rates, l, h, r, mu):
 
 
 @jit
-def end_reactions(g, yp, n_q, end_phi, end_dphi, end_mass, end_gamma, rho, mA, force_on_orbit):
+def end_reactions(g, yp, tether, p):
     """Consistent end reactions of the discretised tether (docs/model/end-coupling.md, eqs. C4-C6).
 
     The weak form of eq. (17) tested with a function phi that is 1 at one
@@ -259,29 +260,31 @@ def end_reactions(g, yp, n_q, end_phi, end_dphi, end_mass, end_gamma, rho, mA, f
         Weighted integrand of :func:`pointwise_loads` computed with ``uniform = p_A''``.
     yp : (N,) array
         State derivative; its tether accelerations q'' are read.
-    end_phi, end_dphi : (2, 3, P) arrays
-        Test functions of the two ends by component at the quadrature points (-, 1/m).
-    end_mass : (2, 3, n_q) array
-        ``int phi psi_j ds`` for every coordinate's component field (m).
-    end_gamma : (2, 3) array
-        ``int phi ds`` (m).
+    tether : TetherArrays
+        Reads ``end_phi``, ``end_dphi`` ((2, 3, P): the ends' test functions by
+        component at the quadrature points, -, 1/m), ``end_mass`` ((2, 3, n_q):
+        ``int phi psi_j ds``, m) and ``end_gamma`` ((2, 3): ``int phi ds``, m).
+    p : ModelParams
 
     Returns
     -------
     R0, RL, a_D : tuples
         F_E components (N, N, m/s^2).
     """
+    end_phi, end_dphi, end_mass, end_gamma = tether.end_phi, tether.end_dphi, tether.end_mass, tether.end_gamma
+    rho, mA, n_q = p.rho, p.mA, tether.n_q
     P = end_phi.shape[2]
+    qdd = S.N_GLOBAL + n_q  # q'' = (q_dot)' in yp
     G = np.empty(6)
     for e in range(2):
         for k in range(3):
             acc = 0.0
             for j in range(n_q):
-                acc += end_mass[e, k, j] * yp[24 + n_q + j]
-            for p in range(P):
-                acc -= end_phi[e, k, p] * g[k * P + p] + end_dphi[e, k, p] * g[(3 + k) * P + p]
+                acc += end_mass[e, k, j] * yp[qdd + j]
+            for j in range(P):
+                acc -= end_phi[e, k, j] * g[k * P + j] + end_dphi[e, k, j] * g[(3 + k) * P + j]
             G[3 * e + k] = acc
-    if force_on_orbit:
+    if p.force_on_orbit:
         R0 = (-rho * G[0] / (1.0 + rho * end_gamma[0, 0] / mA), -rho * G[1] / (1.0 + rho * end_gamma[0, 1] / mA),
               -rho * G[2] / (1.0 + rho * end_gamma[0, 2] / mA))
         a_D = V.div(R0, mA)
@@ -336,8 +339,8 @@ def _dense_row(row, y, n_q):
     """``row . q`` and ``row . q_dot``, both read from ``y``."""
     x = z = 0.0
     for j in range(n_q):
-        x += row[j] * y[24 + j]
-        z += row[j] * y[24 + n_q + j]
+        x += row[j] * y[S.N_GLOBAL + j]
+        z += row[j] * y[S.N_GLOBAL + n_q + j]
     return x, z
 
 
@@ -362,7 +365,7 @@ def _basis_row(b_ptr, b_idx, b_val, i, y, n_q):
     """Basis row i times q and times q_dot (both read from ``y``), in one pass over the row."""
     x = z = 0.0
     for k in range(b_ptr[i], b_ptr[i + 1]):
-        j = np.uint64(24 + b_idx[k])  # unsigned: see csr_row_dot
+        j = np.uint64(S.N_GLOBAL + b_idx[k])  # unsigned: see csr_row_dot
         x += b_val[k] * y[j]
         z += b_val[k] * y[j + np.uint64(n_q)]
     return x, z
@@ -388,8 +391,7 @@ def rotating_frame_terms(w_EN, wd_EN):
 
 
 @jit
-def pointwise_loads(y, n_q, basis, s, weights, r_A, p_A, uniform, w_EN, wd_EN, u_E, mu_M, k_lorentz,
-                    EA, c, rho, mu, C_EO, f_T_O, has_forcing, slack):
+def pointwise_loads(y, tether, p, r_A, p_A, uniform, w_EN, wd_EN, u_E, mu_M, k_lorentz, C_EO, f_T_O, has_load):
     """Integrand of the tether rows at the quadrature points, weighted, in the basis layout.
 
     ``f = g(R_T) - g(r_A) - uniform + k r' x B - (w' x r + w x (w x r) + 2 w x r_dot) [+ f_T]``
@@ -398,13 +400,14 @@ def pointwise_loads(y, n_q, basis, s, weights, r_A, p_A, uniform, w_EN, wd_EN, u
     Parameters
     ----------
     y : (N,) array
-        State; the fields come from its tether part through ``basis``.
-    basis : tuple
-        CSR arrays ``(indptr, indices, data)`` of the (6P, n_q) basis.
-    s, weights : (P,) arrays
-        Points and quadrature weights (m).
+        State; the fields come from its tether part through the basis.
+    tether : TetherArrays
+        Reads the basis CSR ``b_ptr, b_idx, b_val`` ((6P, n_q)), the points
+        ``s`` and the quadrature ``weights`` (m).
+    p : ModelParams
     C_EO, f_T_O :
-        DCM F_O -> F_E and the manufactured f_T in F_O, (3, P), used if ``has_forcing``.
+        DCM F_O -> F_E and an extra specific load on the tether in F_O, (3, P)
+        (the manufactured f_T), used if ``has_load`` (m/s^2).
 
     Returns
     -------
@@ -412,18 +415,19 @@ def pointwise_loads(y, n_q, basis, s, weights, r_A, p_A, uniform, w_EN, wd_EN, u
         ``[W f_1, W f_2, W f_3, -W T_1/rho, -W T_2/rho, -W T_3/rho]``, ready for
         the transpose of the basis.
     """
-    b_ptr, b_idx, b_val = basis
+    s, weights = tether.s, tether.weights
+    EA, c, rho, mu, slack = p.EA, p.c, p.rho, p.mu, p.slack
     P = s.size
     out = np.empty(6 * P)
-    fields, rates = basis_fields(b_ptr, b_idx, b_val, y, n_q)
+    fields, rates = basis_fields(tether.b_ptr, tether.b_idx, tether.b_val, y, tether.n_q)
     W, A = rotating_frame_terms(w_EN, wd_EN)
     rA2 = V.dot(r_A, r_A)
     gA = V.scale(mu / (rA2 * math.sqrt(rA2)), r_A)
     dA = V.add(r_A, p_A)
-    for p in range(P):
-        pos = (fields[p], fields[P + p], fields[2 * P + p], fields[3 * P + p], fields[4 * P + p], fields[5 * P + p])
-        vel = (rates[p], rates[P + p], rates[2 * P + p], rates[3 * P + p], rates[4 * P + p], rates[5 * P + p])
-        r = (pos[0], pos[1], s[p] + pos[2])
+    for j in range(P):  # quadrature point j
+        pos = (fields[j], fields[P + j], fields[2 * P + j], fields[3 * P + j], fields[4 * P + j], fields[5 * P + j])
+        vel = (rates[j], rates[P + j], rates[2 * P + j], rates[3 * P + j], rates[4 * P + j], rates[5 * P + j])
+        r = (pos[0], pos[1], s[j] + pos[2])
         R = V.add(dA, r)
         RR = V.dot(R, R)
         f = V.sub(V.sub(gA, V.scale(mu / (RR * math.sqrt(RR)), R)), uniform)
@@ -431,179 +435,41 @@ def pointwise_loads(y, n_q, basis, s, weights, r_A, p_A, uniform, w_EN, wd_EN, u
         du, dv, dw = pos[3], pos[4], pos[5]
         if k_lorentz != 0.0:
             f = V.add(f, V.scale(k_lorentz, V.cross((du, dv, 1.0 + dw), dipole_field_t(mu_M, u_E, R, RR))))
-        if has_forcing:
-            f = V.add(f, V.mv(C_EO, (f_T_O[0, p], f_T_O[1, p], f_T_O[2, p])))
+        if has_load:
+            f = V.add(f, V.mv(C_EO, (f_T_O[0, j], f_T_O[1, j], f_T_O[2, j])))
         force, norm, _ = axial_force(EA, c, du, dv, dw, vel[3], vel[4], vel[5], slack)
-        wp = weights[p]
+        wp = weights[j]
         k = -wp * force / (norm * rho)  # -W T / rho, T = force r' / |r'|
-        out[p], out[P + p], out[2 * P + p] = wp * f[0], wp * f[1], wp * f[2]
-        out[3 * P + p], out[4 * P + p], out[5 * P + p] = k * du, k * dv, k * (1.0 + dw)
+        out[j], out[P + j], out[2 * P + j] = wp * f[0], wp * f[1], wp * f[2]
+        out[3 * P + j], out[4 * P + j], out[5 * P + j] = k * du, k * dv, k * (1.0 + dw)
     return out
 
 
 @jit
-def _field(a, S, j, p):
-    """``(a_u S_u, a_v S_v, a_w S_w)`` at point p with the time functions' derivative j."""
-    return (a[0][j] * S[0, p], a[1][j] * S[1, p], a[2][j] * S[2, p])
+def _lorentz(t, C_EN, p, fld):
+    """``(k, u_E)``: the Lorentz coefficient i / rho (A m / kg; 0 with the field off) and the dipole axis in F_E."""
+    k_lorentz = fld.current / p.rho if fld.mu_M != 0.0 else 0.0
+    return k_lorentz, V.mv(C_EN, dipole_axis_N(fld.u_ECEF, fld.rotation_rate, fld.greenwich_angle, t))
 
 
 @jit
-def manufactured_tether_forcing(a, Sv, Ss, Sss, s, w_EN, wd_EN, r_A, p_A, uniform, u_E, mu_M,
-                                k_lorentz, EA, c, rho, mu, C_EO):
-    """f_T of eq. (67) for separable fields ``a_k(t) S_k(s)``, in F_O components (m/s^2).
-
-    ``f_T = r'' - [g(R_T) - g(r_A)] - (1/rho) dT/ds - (i/rho) r' x B + T(0)/m_A + p_A''``
-    with ``r''`` the inertial acceleration of eq. (25) and the tension gradient
-    ``dT/ds`` of eq. (20) differentiated analytically along the fields. The
-    vectors are built in F_E* and turned to F_O by ``C_EO`` (F_O -> F_E*).
-
-    Parameters
-    ----------
-    a : (3, 3) array or tuple of rows
-        Time functions of u*, v*, w* and their first two derivatives.
-    Sv, Ss, Sss : (3, P) arrays
-        Spatial functions and their first two arc-length derivatives.
-    uniform : tuple
-        T*(0)/m_A + p_A''* (m/s^2).
-
-    Returns
-    -------
-    (3, P) array
-    """
-    P = s.size
-    inv_rho = 1.0 / rho
-    W, A = rotating_frame_terms(w_EN, wd_EN)
-    rA2 = V.dot(r_A, r_A)
-    gA = V.div(r_A, rA2 * math.sqrt(rA2))  # g(r_A) / (-mu)
-    dA = V.add(r_A, p_A)
-    f_O = np.empty((3, P))
-    for p in range(P):
-        r = V.add(_field(a, Sv, 0, p), (0.0, 0.0, s[p]))
-        r1 = V.add(_field(a, Ss, 0, p), (0.0, 0.0, 1.0))
-        r2, rd1, rd2 = _field(a, Sss, 0, p), _field(a, Ss, 1, p), _field(a, Sss, 1, p)
-        # dT/ds = EA [(eps_s + c eps_dot_s) tau + (eps + c eps_dot) tau_s]
-        e2 = r1[0] * r1[0] + r1[1] * r1[1] + (r1[2] - 1.0) * (r1[2] + 1.0)
-        norm = math.sqrt(1.0 + e2)
-        inv_norm = 1.0 / norm  # products with 1/|r'|: divisions are most of this loop's time
-        strain_s = V.dot(r1, r2) * inv_norm
-        rate = V.dot(r1, rd1) * inv_norm
-        rate_s = (V.dot(r2, rd1) + V.dot(r1, rd2) - strain_s * rate) * inv_norm
-        tau = V.scale(inv_norm, r1)
-        tau_s = V.scale(inv_norm, V.sub(r2, V.scale(strain_s, tau)))
-        dT = V.add(V.scale(EA * (strain_s + c * rate_s), tau), V.scale(EA * (e2 / (1.0 + norm) + c * rate), tau_s))
-        acc = V.add(V.add(_field(a, Sv, 2, p), V.mv(A, r)), V.scale(2.0, V.mv(W, _field(a, Sv, 1, p))))  # eq. (25)
-        R = V.add(dA, r)
-        RR = V.dot(R, R)
-        gravity = V.scale(mu, V.sub(V.scale(1.0 / (RR * math.sqrt(RR)), R), gA))  # -(g(R_T) - g(r_A))
-        f = V.add(V.sub(V.add(acc, gravity), V.scale(inv_rho, dT)), uniform)
-        if k_lorentz != 0.0:
-            f = V.sub(f, V.scale(k_lorentz, V.cross(r1, dipole_field_t(mu_M, u_E, R, RR))))
-        f_O[0, p], f_O[1, p], f_O[2, p] = V.tmv(C_EO, f)
-    return f_O
-
-
-@jit
-def manufactured_forcing(a, lib, lib_dd, Sv, Ss, Sss, Sv_end, Ss_end, s, y_glob, L, u_N, mu_M, k_lorentz,
-                         EA, c, rho, mu, mA, mB, IA, IB, pA_body, pB_body,
-                         force_on_orbit, tether_torques, gravity_gradient, osculating_frame):
-    """The MMS forcing (f_T, f_L / m_B) of eqs. (67)-(68), both in F_O components (m/s^2).
-
-    Evaluated from the non-tether state in ``y_glob`` (orbit, attitudes) and
-    the manufactured fields: ``a`` (3 components x value/rate/acceleration),
-    the libration ``lib = (alpha*, beta*, alpha*', beta*')`` with
-    ``lib_dd = (alpha*'', beta*'')``, spatial tables at the quadrature points
-    (``Sv, Ss, Sss``: (3, P)) and at s = 0, L (``Sv_end, Ss_end``: (3, 2)).
-    """
-    l, h, r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN = frames_t(y_glob[0:6], lib, mu)
-    T0, TL = end_tensions(_field(a, Ss_end, 0, 0), _field(a, Ss_end, 0, 1), _field(a, Ss_end, 1, 0),
-                          _field(a, Ss_end, 1, 1), EA, c, False)
-    r_L = L + a[2][0] * Sv_end[2, 1]
-    r_L_dot = a[2][1] * Sv_end[2, 1]
-    r_L_ddot = a[2][2] * Sv_end[2, 1]
-    r_A, a_D, wdA, wdB, C_EA, p_A, pA_dd, r_B, B_L, w_ON, wd_ON, w_EN = body_chain(
-        r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, y_glob[6:10], y_glob[10:13], y_glob[13:17],
-        y_glob[17:20], r_L, r_L_dot, T0, TL, mu, mA, mB, V.vec(IA), V.vec(IB), V.vec(pA_body), V.vec(pB_body),
-        force_on_orbit, tether_torques, gravity_gradient, osculating_frame,
-    )
-    beta, ad, bd = lib[1], lib[2], lib[3]
-    B_L_required = (r_L * (lib_dd[0] * math.cos(beta) - ad * bd * math.sin(beta)), r_L * lib_dd[1],
-                    r_L_ddot)  # docs/model/paper-notes.md, item 8
-    wd_EN = omega_dot_EN_t(wd_ON, w_ON, w_EO, lib, lib_dd[0], lib_dd[1])
-    f_T_O = manufactured_tether_forcing(a, Sv, Ss, Sss, s, w_EN, wd_EN, r_A, p_A, V.add(a_D, pA_dd),
-                                        V.mv(C_EN, u_N), mu_M, k_lorentz, EA, c, rho, mu, C_EO)
-    return f_T_O, V.array(V.tmv(C_EO, V.sub(B_L_required, B_L)))
-
-
-@jit
-def harmonic_t(h, t):
-    """``A sin(omega t)`` (``h = (A, omega, 1)``) or ``A cos(omega t)`` (``h = (A, omega, 0)``) and its two rates."""
-    A, w = h[0], h[1]
-    if h[2] != 0.0:
-        return A * math.sin(w * t), A * w * math.cos(w * t), -A * w**2 * math.sin(w * t)
-    return A * math.cos(w * t), -A * w * math.sin(w * t), -A * w**2 * math.cos(w * t)
-
-
-@jit
-def harmonic_forcing(t, harmonics, Sv, Ss, Sss, Sv_end, Ss_end, s, y, prm, dip):
-    """:func:`manufactured_forcing` at time t for harmonic time functions, in one compiled call.
-
-    Parameters
-    ----------
-    t : float
-        Time (s).
-    harmonics : (5, 3) array
-        ``(A, omega, 1 for sin or 0 for cos)`` (m or rad, rad/s, -) of a_u, a_v,
-        a_w, alpha* and beta* (see :func:`harmonic_t`).
-    Sv, Ss, Sss, Sv_end, Ss_end, s :
-        Spatial tables and points as for :func:`manufactured_forcing`.
-    y : (N,) array
-        State; only its 24 globals are read.
-    prm, dip : tuples
-        The model's parameters, as for :func:`equations`.
-
-    Returns
-    -------
-    f_T_O : (3, P) array
-    f_L_O : (3,) array
-        As :func:`manufactured_forcing` (m/s^2).
-    """
-    a = (harmonic_t(harmonics[0], t), harmonic_t(harmonics[1], t), harmonic_t(harmonics[2], t))
-    alpha, beta = harmonic_t(harmonics[3], t), harmonic_t(harmonics[4], t)
-    L, EA, c, rho, slack, mu, mA, mB, IA, IB, pA, pB, force_on_orbit, tether_torques, gravity_gradient, osc = prm
-    mu_M, u_ECEF, rot_rate, greenwich, current = dip
-    k_lorentz = current / rho if mu_M != 0.0 else 0.0
-    return manufactured_forcing(
-        a, (alpha[0], beta[0], alpha[1], beta[1]), (alpha[2], beta[2]), Sv, Ss, Sss, Sv_end, Ss_end, s, y, L,
-        dipole_axis_N(u_ECEF, rot_rate, greenwich, t), mu_M, k_lorentz, EA, c, rho, mu, mA, mB, IA, IB, pA, pB,
-        force_on_orbit, tether_torques, gravity_gradient, osc,
-    )
-
-
-@jit
-def _model(t, y, yp, use_yp, disc, prm, dip, f_T_O, f_L_O, has_forcing):
+def _model(t, y, yp, use_yp, tether, p, fld, f_T_O, f_L_O, has_load):
     """What :func:`equations` and :func:`residual` share (paper coupling): ``(g_dot, weighted integrand, B_L3, T(L))``."""
-    n_q, ends, tip, tip_row, b_ptr, b_idx, b_val, bt_ptr, bt_idx, bt_val, s, weights = disc[:12]
-    L, EA, c, rho, slack, mu, mA, mB, IA, IB, pA, pB, force_on_orbit, tether_torques, gravity_gradient, osc = prm
-    mu_M, u_ECEF, rot_rate, greenwich, current = dip
-    slope0, slopeL, rate0, rateL, w_L, w_L_dot = end_fields(ends, tip, y, n_q)
-    T0, TL = end_tensions(slope0, slopeL, rate0, rateL, EA, c, slack)
-    pA_body = V.vec(pA)
+    slope0, slopeL, rate0, rateL, w_L, w_L_dot = end_fields(tether.ends, tether.tip, y, tether.n_q)
+    T0, TL = end_tensions(slope0, slopeL, rate0, rateL, p.EA, p.c, p.slack)
     g_dot, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, r_A, a_D, C_EA, p_A, B_L = global_rates(
-        y, T0, TL, L + w_L, w_L_dot, f_L_O, mu, mA, mB, V.vec(IA), V.vec(IB), pA_body, V.vec(pB),
-        force_on_orbit, tether_torques, gravity_gradient, osc,
-    )
+        y, T0, TL, p.L + w_L, w_L_dot, f_L_O, p)
     src = yp if use_yp else g_dot
-    wd_EN = omega_dot_EN_t(wd_ON, w_ON, w_EO, y[20:24], src[22], src[23])
-    pA_dd = attachment_acceleration(C_EA, (src[10], src[11], src[12]), (y[10], y[11], y[12]), pA_body)
-    k_lorentz = current / rho if mu_M != 0.0 else 0.0
-    u_E = V.mv(C_EN, dipole_axis_N(u_ECEF, rot_rate, greenwich, t))
-    g = pointwise_loads(y, n_q, (b_ptr, b_idx, b_val), s, weights, r_A, p_A, V.add(a_D, pA_dd), w_EN, wd_EN,
-                        u_E, mu_M, k_lorentz, EA, c, rho, mu, C_EO, f_T_O, has_forcing, slack)
+    wd_EN = omega_dot_EN_t(wd_ON, w_ON, w_EO, y[S.LIBRATION_STATE], src[S.ALPHA_DOT], src[S.BETA_DOT])
+    pA_dd = attachment_acceleration(C_EA, V.vec(src[S.OMEGA_A]), V.vec(y[S.OMEGA_A]), V.vec(p.pA))
+    k_lorentz, u_E = _lorentz(t, C_EN, p, fld)
+    g = pointwise_loads(y, tether, p, r_A, p_A, V.add(a_D, pA_dd), w_EN, wd_EN, u_E, fld.mu_M, k_lorentz, C_EO,
+                        f_T_O, has_load)
     return g_dot, g, B_L[2], TL
 
 
 @jit
-def _model_consistent(t, y, yp, disc, prm, dip, f_T_O, f_L_O, has_forcing):
+def _model_consistent(t, y, yp, tether, p, fld, f_T_O, f_L_O, has_load):
     """The residual form's model with the consistent end coupling (docs/model/end-coupling.md).
 
     The end forces are the reactions of :func:`end_reactions`, which contain
@@ -625,35 +491,28 @@ def _model_consistent(t, y, yp, disc, prm, dip, f_T_O, f_L_O, has_forcing):
     tuple
         ``(g_dot, weighted integrand, B_L3, RL, a_D for the tether rows)``.
     """
-    n_q, ends, tip, tip_row, b_ptr, b_idx, b_val, bt_ptr, bt_idx, bt_val, s, weights = disc[:12]
-    end_phi, end_dphi, end_mass, end_gamma = disc[14], disc[15], disc[16], disc[17]
-    L, EA, c, rho, slack, mu, mA, mB, IA, IB, pA, pB, force_on_orbit, tether_torques, gravity_gradient, osc = prm
-    mu_M, u_ECEF, rot_rate, greenwich, current = dip
-    w_L, w_L_dot = _dense_row(tip, y, n_q)
-    l, h, r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN = frames_t(y[0:6], y[20:24], mu)
-    a_D_O = disturbance_from_element_rates(y[0:6], yp[0:6], l, h, r, mu)  # = R0 / m_A at the solution
-    if osc:
+    w_L, w_L_dot = _dense_row(tether.tip, y, tether.n_q)
+    l, h, r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN = frames_t(y[S.ORBIT], y[S.LIBRATION_STATE], p.mu)
+    a_D_O = disturbance_from_element_rates(y[S.ORBIT], yp[S.ORBIT], l, h, r, p.mu)  # = R0 / m_A at the solution
+    if p.osculating_frame:
         w_ON, wd_ON, w_EN = osculating_correction(C_EO, w_ON, wd_ON, w_EO, a_D_O, r, h)
-    wd_EN = omega_dot_EN_t(wd_ON, w_ON, w_EO, y[20:24], yp[22], yp[23])
-    pA_body = V.vec(pA)
-    C_EA = V.mm(C_EN, quat_to_dcm_t((y[6], y[7], y[8], y[9])))
+    wd_EN = omega_dot_EN_t(wd_ON, w_ON, w_EO, y[S.LIBRATION_STATE], yp[S.ALPHA_DOT], yp[S.BETA_DOT])
+    pA_body = V.vec(p.pA)
+    C_EA = V.mm(C_EN, quat_to_dcm_t(y[S.QUAT_A]))
     p_A = V.mv(C_EA, pA_body)
-    pA_dd = attachment_acceleration(C_EA, (yp[10], yp[11], yp[12]), (y[10], y[11], y[12]), pA_body)
+    pA_dd = attachment_acceleration(C_EA, V.vec(yp[S.OMEGA_A]), V.vec(y[S.OMEGA_A]), pA_body)
     r_A = V.scale(r, V.col(C_EO, 2))
-    k_lorentz = current / rho if mu_M != 0.0 else 0.0
-    u_E = V.mv(C_EN, dipole_axis_N(u_ECEF, rot_rate, greenwich, t))
-    g = pointwise_loads(y, n_q, (b_ptr, b_idx, b_val), s, weights, r_A, p_A, pA_dd, w_EN, wd_EN,
-                        u_E, mu_M, k_lorentz, EA, c, rho, mu, C_EO, f_T_O, has_forcing, slack)
-    R0, RL, a_D = end_reactions(g, yp, n_q, end_phi, end_dphi, end_mass, end_gamma, rho, mA, force_on_orbit)
+    k_lorentz, u_E = _lorentz(t, C_EN, p, fld)
+    g = pointwise_loads(y, tether, p, r_A, p_A, pA_dd, w_EN, wd_EN, u_E, fld.mu_M, k_lorentz, C_EO, f_T_O,
+                        has_load)
+    R0, RL, a_D = end_reactions(g, yp, tether, p)
     g_dot, _, _, _, _, _, _, _, _, _, _, B_L = rates_in_frames(
-        y, l, h, r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, R0, RL, L + w_L, w_L_dot, f_L_O, mu, mA, mB, V.vec(IA),
-        V.vec(IB), pA_body, V.vec(pB), force_on_orbit, tether_torques, gravity_gradient, False,
-    )
-    return g_dot, g, B_L[2], RL, V.mv(C_EO, a_D_O) if force_on_orbit else ZERO3
+        y, l, h, r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, R0, RL, p.L + w_L, w_L_dot, f_L_O, p, False)
+    return g_dot, g, B_L[2], RL, V.mv(C_EO, a_D_O) if p.force_on_orbit else ZERO3
 
 
 @jit
-def equations(t, y, yp, use_yp, disc, prm, dip, f_T_O, f_L_O, has_forcing):
+def equations(t, y, yp, use_yp, tether, p, fld, f_T_O, f_L_O, has_load):
     """The whole model at one instant: derivatives of the globals and the tether rows' load.
 
     Parameters
@@ -664,20 +523,13 @@ def equations(t, y, yp, use_yp, disc, prm, dip, f_T_O, f_L_O, has_forcing):
         State and, if ``use_yp``, its derivative: the tether rows then take
         alpha'', beta'' and omega_A' from ``yp`` (residual form); otherwise
         from the chain (explicit form).
-    disc : tuple
-        Discretisation arrays ``(n_q, ends (6, n_q), tip (n_q,), tip_row,
-        basis CSR (indptr, indices, data), test CSR (basis^T for the FEM), s (P,),
-        weights (P,), end_test (n_q, 3), tip_scale, end_phi (2, 3, P), end_dphi (2, 3, P),
-        end_mass (2, 3, n_q), end_gamma (2, 3), gamma (n_q, 3), consistent)``
-        (:meth:`TetherDiscretisation.kernel_arrays`; the last six are the
-        consistent end coupling's, which only :func:`residual` uses).
-    prm : tuple
-        ``(L, EA, c, rho, slack, mu, mA, mB, IA, IB, pA, pB, force_on_orbit,
-        tether_torques, gravity_gradient, osculating_frame)``.
-    dip : tuple
-        ``(mu_M, u_ECEF, rotation_rate, greenwich_angle, current)``.
-    f_T_O, f_L_O : arrays
-        Manufactured forcing in F_O, used if ``has_forcing``.
+    tether, p, fld : TetherArrays, ModelParams, FieldParams
+        The model's records (:mod:`edt_dynamics.records`); the consistent end
+        coupling's arrays of ``tether`` are used by :func:`residual` only.
+    f_T_O, f_L_O : (3, P) and (3,) arrays
+        Extra specific loads, used if ``has_load``: on the tether at the
+        quadrature points and on body B, in F_O (m/s^2). The hook through
+        which the manufactured solutions (:mod:`edt_dynamics.mms`) force the model.
 
     Returns
     -------
@@ -685,12 +537,12 @@ def equations(t, y, yp, use_yp, disc, prm, dip, f_T_O, f_L_O, has_forcing):
     load : (n_q,) array
         Right-hand side of the tether rows, the tip row holding B_L3 (eq. 38).
     """
-    g_dot, g, B_L3, T_L = _model(t, y, yp, use_yp, disc, prm, dip, f_T_O, f_L_O, has_forcing)
-    return g_dot, tether_load(disc, g, B_L3, T_L, prm[3])  # the paper's chain (see EDTModel.rhs)
+    g_dot, g, B_L3, T_L = _model(t, y, yp, use_yp, tether, p, fld, f_T_O, f_L_O, has_load)
+    return g_dot, tether_load(tether, g, B_L3, T_L, p.rho)  # the paper's chain (see EDTModel.rhs)
 
 
 @jit
-def tether_load(disc, g, B_L3, T_L, rho):
+def tether_load(tether, g, B_L3, T_L, rho):
     """Right-hand side of the tether rows: the weak form's test rows (basis^T) applied to the weighted
     integrand ``g`` of :func:`pointwise_loads`, the tip row holding B_L3 (eq. 38).
 
@@ -699,182 +551,79 @@ def tether_load(disc, g, B_L3, T_L, rho):
     term ``N_i(L) T(L) / rho``: ``end_test`` holds those values (zero for the
     FEM). The tip row is scaled by ``tip_scale`` like its row of the mass matrix.
     """
-    n_q, tip_row, bt_ptr, bt_idx, bt_val = disc[0], disc[3], disc[7], disc[8], disc[9]
-    end_test, tip_scale = disc[12], disc[13]
-    load = np.empty(n_q)
-    for i in range(n_q):
+    end_test = tether.end_test
+    load = np.empty(tether.n_q)
+    for i in range(tether.n_q):
         boundary = end_test[i, 0] * T_L[0] + end_test[i, 1] * T_L[1] + end_test[i, 2] * T_L[2]
-        load[i] = csr_row_dot(bt_ptr, bt_idx, bt_val, i, g, 0) + boundary / rho
-    load[tip_row] = tip_scale * B_L3
+        load[i] = csr_row_dot(tether.bt_ptr, tether.bt_idx, tether.bt_val, i, g, 0) + boundary / rho
+    load[tether.tip_row] = tether.tip_scale * B_L3
     return load
 
 
 @jit
-def residual(t, y, yp, res, disc, mass, prm, dip, f_T_O, f_L_O, has_forcing):
-    """Residual form ``0 = R(t, y, y')`` written into ``res``; ``mass`` is the CSR triple of M.
+def residual(t, y, yp, res, tether, p, fld, f_T_O, f_L_O, has_load):
+    """Residual form ``0 = R(t, y, y')`` written into ``res`` (arguments as :func:`equations`).
 
-    ``disc[19]`` selects the end coupling: the paper's pointwise tensions
-    (:func:`_model`) or the consistent reactions (:func:`_model_consistent`),
-    whose uniform term ``-a_D int N_i ds`` (``gamma = disc[18]``) is added
-    to the tether rows here.
+    ``tether.consistent`` selects the end coupling: the paper's pointwise
+    tensions (:func:`_model`) or the consistent reactions
+    (:func:`_model_consistent`), whose uniform term ``-a_D int N_i ds``
+    (``tether.gamma``) is added to the tether rows here.
     """
-    n_q, tip_row = disc[0], disc[3]
-    if disc[19]:
-        g_dot, g, B_L3, T_L, a_D = _model_consistent(t, y, yp, disc, prm, dip, f_T_O, f_L_O, has_forcing)
-        load = tether_load(disc, g, B_L3, T_L, prm[3])
-        gamma = disc[18]
+    n_q, tip_row = tether.n_q, tether.tip_row
+    if tether.consistent:
+        g_dot, g, B_L3, T_L, a_D = _model_consistent(t, y, yp, tether, p, fld, f_T_O, f_L_O, has_load)
+        load = tether_load(tether, g, B_L3, T_L, p.rho)
+        gamma = tether.gamma
         for i in range(n_q):
             if i != tip_row:
                 load[i] -= gamma[i, 0] * a_D[0] + gamma[i, 1] * a_D[1] + gamma[i, 2] * a_D[2]
     else:
-        g_dot, g, B_L3, T_L = _model(t, y, yp, True, disc, prm, dip, f_T_O, f_L_O, has_forcing)
-        load = tether_load(disc, g, B_L3, T_L, prm[3])
-    m_ptr, m_idx, m_val = mass
-    for i in range(24):
+        g_dot, g, B_L3, T_L = _model(t, y, yp, True, tether, p, fld, f_T_O, f_L_O, has_load)
+        load = tether_load(tether, g, B_L3, T_L, p.rho)
+    q, q_dot = S.N_GLOBAL, S.N_GLOBAL + n_q
+    for i in range(S.N_GLOBAL):
         res[i] = yp[i] - g_dot[i]
     for i in range(n_q):
-        res[24 + i] = yp[24 + i] - y[24 + n_q + i]
-        res[24 + n_q + i] = csr_row_dot(m_ptr, m_idx, m_val, i, yp, 24 + n_q) - load[i]
+        res[q + i] = yp[q + i] - y[q_dot + i]
+        res[q_dot + i] = csr_row_dot(tether.m_ptr, tether.m_idx, tether.m_val, i, yp, q_dot) - load[i]
 
 
 # ------------------------------------------------------------------ packed model
 # One call of a compiled function costs numba ~70 ns per array argument and ~1 us per tuple of
 # arrays to type its arguments: more than the whole residual of a small model. The packed form
-# holds every constant of a model (discretisation, parameters, dipole, manufactured forcing tables)
-# in one float64 and one int32 array, which the kernels below unpack into the tuples of
-# :func:`residual` and :func:`equations` (free at run time) and hand to the same compiled code.
+# (edt_dynamics.records) holds every constant of a model in one float64 and one int32 array,
+# which these entry points unpack into the named records (free at run time).
 
-# int32 header: scalars and flags
-_N_Q, _TIP_ROW, _SLACK, _ON_ORBIT, _TORQUES, _GG, _OSC, _HARMONICS, _CONSISTENT = range(9)
-#: int segments ``(start, length)`` in the header from here: b_ptr, b_idx, bt_ptr, bt_idx, m_ptr, m_idx
-_ISEG = 9
-_INT_SEGMENTS = 6
-#: float segments from here: b_val, bt_val, m_val, s, weights, ends, tip, end_test, IA, IB, pA, pB,
-#: u_ECEF, harmonics, Sv, Ss, Sss, Sv_end, Ss_end, end_phi, end_dphi, end_mass, end_gamma, gamma
-_FSEG = _ISEG + 2 * _INT_SEGMENTS
-_FLOAT_SEGMENTS = 24
-_HEADER = _FSEG + 2 * _FLOAT_SEGMENTS
-# float64 scalars
-_L, _EA, _C, _RHO, _MU, _MA, _MB, _TIP_SCALE, _MU_M, _ROT_RATE, _GREENWICH, _CURRENT = range(12)
-_SCALARS = 12
-#: position of the current in the float array (:meth:`edt_dynamics.model.EDTModel.current` updates it)
-CURRENT_SLOT = _CURRENT
-
-
-def pack_model(disc: tuple, mass: tuple, prm: tuple, dip: tuple, forcing: tuple | None = None):
-    """The packed form ``(fb, ib)`` of a model's kernel arguments (see :func:`residual_packed`).
-
-    Parameters
-    ----------
-    disc, mass, prm, dip : tuples
-        As for :func:`residual` (:meth:`TetherDiscretisation.kernel_arrays` and the model's parameters).
-    forcing : tuple, optional
-        ``(harmonics (5, 3), Sv, Ss, Sss (3, P), Sv_end, Ss_end (3, 2))`` of a manufactured
-        solution with harmonic time functions (see :func:`harmonic_forcing`): the packed kernels
-        then add its forcing themselves.
-
-    Returns
-    -------
-    fb : float64 array
-    ib : int32 array
-    """
-    (n_q, ends, tip, tip_row, b_ptr, b_idx, b_val, bt_ptr, bt_idx, bt_val, s, weights, end_test, tip_scale,
-     end_phi, end_dphi, end_mass, end_gamma, gamma, consistent) = disc
-    m_ptr, m_idx, m_val = mass
-    L, EA, c, rho, slack, mu, mA, mB, IA, IB, pA, pB, on_orbit, torques, gg, osc = prm
-    mu_M, u_ECEF, rot_rate, greenwich, current = dip
-    ints = [b_ptr, b_idx, bt_ptr, bt_idx, m_ptr, m_idx]
-    has_harmonics = forcing is not None
-    if forcing is None:
-        P = s.size
-        forcing = (np.zeros((5, 3)), np.zeros((3, P)), np.zeros((3, P)), np.zeros((3, P)), np.zeros((3, 2)),
-                   np.zeros((3, 2)))
-    floats = [b_val, bt_val, m_val, s, weights, ends, tip, end_test, IA, IB, pA, pB, u_ECEF, *forcing,
-              end_phi, end_dphi, end_mass, end_gamma, gamma]
-    assert len(ints) == _INT_SEGMENTS and len(floats) == _FLOAT_SEGMENTS
-    header = np.zeros(_HEADER, dtype=np.int64)
-    header[[_N_Q, _TIP_ROW, _SLACK, _ON_ORBIT, _TORQUES, _GG, _OSC, _HARMONICS, _CONSISTENT]] = (
-        n_q, tip_row, slack, on_orbit, torques, gg, osc, has_harmonics, consistent)
-    start = _HEADER
-    for k, a in enumerate(ints):
-        header[_ISEG + 2 * k], header[_ISEG + 2 * k + 1] = start, a.size
-        start += a.size
-    start = _SCALARS
-    for k, a in enumerate(floats):
-        header[_FSEG + 2 * k], header[_FSEG + 2 * k + 1] = start, np.size(a)
-        start += np.size(a)
-    ib = np.concatenate([header] + [np.asarray(a, dtype=np.int64).ravel() for a in ints]).astype(np.int32)
-    scalars = np.array([L, EA, c, rho, mu, mA, mB, tip_scale, mu_M, rot_rate, greenwich, current], dtype=float)
-    fb = np.concatenate([scalars] + [np.asarray(a, dtype=float).ravel() for a in floats])
-    return fb, ib
+@jit
+def _no_load(tether):
+    return np.zeros((3, tether.s.size)), np.zeros(3)
 
 
 @jit
-def _iseg(ib, k):
-    """Int segment k of a packed model."""
-    o = ib[_ISEG + 2 * k]
-    return ib[o:o + ib[_ISEG + 2 * k + 1]]
+def residual_packed(t, y, yp, res, fb, ib):
+    """:func:`residual` of a packed model (:func:`edt_dynamics.records.pack`), no extra load."""
+    p, fld, tether = R.unpack(fb, ib)
+    f_T_O, f_L_O = _no_load(tether)
+    residual(t, y, yp, res, tether, p, fld, f_T_O, f_L_O, False)
 
 
 @jit
-def _fseg(fb, ib, k):
-    """Float segment k of a packed model."""
-    o = ib[_FSEG + 2 * k]
-    return fb[o:o + ib[_FSEG + 2 * k + 1]]
+def residual_loaded(t, y, yp, res, fb, ib, f_T_O, f_L_O):
+    """:func:`residual` of a packed model with extra specific loads ``f_T_O`` (3, P) and ``f_L_O`` (3,) in F_O (m/s^2)."""
+    p, fld, tether = R.unpack(fb, ib)
+    residual(t, y, yp, res, tether, p, fld, f_T_O, f_L_O, True)
 
 
 @jit
-def unpack_model(fb, ib):
-    """The tuples ``(disc, mass, prm, dip)`` of :func:`residual` from a packed model (views, no copies)."""
-    n_q = np.int64(ib[_N_Q])
-    P = _fseg(fb, ib, 3).size
-    disc = (n_q, _fseg(fb, ib, 5).reshape((6, n_q)), _fseg(fb, ib, 6), np.int64(ib[_TIP_ROW]),
-            _iseg(ib, 0), _iseg(ib, 1), _fseg(fb, ib, 0), _iseg(ib, 2), _iseg(ib, 3), _fseg(fb, ib, 1),
-            _fseg(fb, ib, 3), _fseg(fb, ib, 4), _fseg(fb, ib, 7).reshape((n_q, 3)), fb[_TIP_SCALE],
-            _fseg(fb, ib, 19).reshape((2, 3, P)), _fseg(fb, ib, 20).reshape((2, 3, P)),
-            _fseg(fb, ib, 21).reshape((2, 3, n_q)), _fseg(fb, ib, 22).reshape((2, 3)),
-            _fseg(fb, ib, 23).reshape((n_q, 3)), ib[_CONSISTENT] != 0)
-    mass = (_iseg(ib, 4), _iseg(ib, 5), _fseg(fb, ib, 2))
-    prm = (fb[_L], fb[_EA], fb[_C], fb[_RHO], ib[_SLACK] != 0, fb[_MU], fb[_MA], fb[_MB], _fseg(fb, ib, 8),
-           _fseg(fb, ib, 9), _fseg(fb, ib, 10), _fseg(fb, ib, 11), ib[_ON_ORBIT] != 0, ib[_TORQUES] != 0,
-           ib[_GG] != 0, ib[_OSC] != 0)
-    dip = (fb[_MU_M], _fseg(fb, ib, 12), fb[_ROT_RATE], fb[_GREENWICH], fb[_CURRENT])
-    forcing = (_fseg(fb, ib, 13).reshape((5, 3)), _fseg(fb, ib, 14).reshape((3, P)),
-               _fseg(fb, ib, 15).reshape((3, P)), _fseg(fb, ib, 16).reshape((3, P)),
-               _fseg(fb, ib, 17).reshape((3, 2)), _fseg(fb, ib, 18).reshape((3, 2)))
-    return disc, mass, prm, dip, forcing
+def equations_packed(t, y, fb, ib):
+    """:func:`equations` of a packed model in the explicit form (``use_yp`` False), no extra load."""
+    p, fld, tether = R.unpack(fb, ib)
+    f_T_O, f_L_O = _no_load(tether)
+    return equations(t, y, y, False, tether, p, fld, f_T_O, f_L_O, False)
 
 
 @jit
-def packed_forcing(t, y, fb, ib):
-    """The manufactured forcing ``(f_T_O (3, P), f_L_O (3,))`` of a packed model, as :func:`harmonic_forcing`."""
-    disc, _, prm, dip, (harmonics, Sv, Ss, Sss, Sv_end, Ss_end) = unpack_model(fb, ib)
-    return harmonic_forcing(t, harmonics, Sv, Ss, Sss, Sv_end, Ss_end, disc[10], y, prm, dip)
-
-
-@jit
-def residual_packed(t, y, yp, res, fb, ib, f_T_O, f_L_O, has_forcing):
-    """:func:`residual` of a packed model (:func:`pack_model`), in one call with two arrays of constants.
-
-    If the model was packed with harmonic forcing tables the forcing is computed here
-    (:func:`harmonic_forcing`) and ``f_T_O``, ``f_L_O``, ``has_forcing`` are ignored;
-    otherwise they are used as in :func:`residual`.
-    """
-    disc, mass, prm, dip, forcing = unpack_model(fb, ib)
-    if ib[_HARMONICS] != 0:
-        harmonics, Sv, Ss, Sss, Sv_end, Ss_end = forcing
-        f_T, f_L = harmonic_forcing(t, harmonics, Sv, Ss, Sss, Sv_end, Ss_end, disc[10], y, prm, dip)
-        residual(t, y, yp, res, disc, mass, prm, dip, f_T, f_L, True)
-    else:
-        residual(t, y, yp, res, disc, mass, prm, dip, f_T_O, f_L_O, has_forcing)
-
-
-@jit
-def equations_packed(t, y, fb, ib, f_T_O, f_L_O, has_forcing):
-    """:func:`equations` of a packed model in the explicit form (``use_yp`` False); forcing as :func:`residual_packed`."""
-    disc, _, prm, dip, forcing = unpack_model(fb, ib)
-    if ib[_HARMONICS] != 0:
-        harmonics, Sv, Ss, Sss, Sv_end, Ss_end = forcing
-        f_T, f_L = harmonic_forcing(t, harmonics, Sv, Ss, Sss, Sv_end, Ss_end, disc[10], y, prm, dip)
-        return equations(t, y, y, False, disc, prm, dip, f_T, f_L, True)
-    return equations(t, y, y, False, disc, prm, dip, f_T_O, f_L_O, has_forcing)
+def equations_loaded(t, y, fb, ib, f_T_O, f_L_O):
+    """:func:`equations_packed` with extra specific loads, as :func:`residual_loaded`."""
+    p, fld, tether = R.unpack(fb, ib)
+    return equations(t, y, y, False, tether, p, fld, f_T_O, f_L_O, True)

@@ -29,10 +29,12 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from . import kernels as K
+from . import residual_callback as RC
 from . import state as S
 from .jacobian import ColouredJacobian
 from .magnetic import Dipole
 from .parameters import SimulationConfig
+from .records import FieldParams, ModelParams, PackedModel
 from .tether import amm, fem
 from .tether.discretisation import TetherDiscretisation, basis_coupling
 
@@ -47,6 +49,32 @@ DISCRETISATIONS = {
         cfg.discretization.longitudinal_basis, cfg.discretization.quadrature, cfg.discretization.points,
     ),
 }
+
+
+#: the ``mb`` of models without a compiled forcing
+_NO_TABLES = np.zeros(1)
+
+
+@dataclass(frozen=True)
+class CompiledForcing:
+    """A forcing's compiled form (see :attr:`EDTModel.forcing`).
+
+    Attributes
+    ----------
+    residual, equations : compiled functions
+        ``residual(t, y, yp, res, fb, ib, tables)`` and ``equations(t, y, fb, ib, tables)``
+        with the signatures of :func:`edt_dynamics.kernels.residual_packed` and
+        :func:`edt_dynamics.kernels.equations_packed` plus the forcing's array.
+    c_residual : callable
+        Returns the address of its plain C residual (:data:`edt_dynamics._ccall.PLAIN_RESIDUAL`).
+    tables : (k,) float64 array
+        The forcing's constants.
+    """
+
+    residual: object
+    equations: object
+    c_residual: object
+    tables: np.ndarray
 
 
 @dataclass
@@ -107,8 +135,6 @@ class EDTModel:
         self.tether: TetherDiscretisation = DISCRETISATIONS[config.discretization.method](config)
         self.layout = S.StateLayout(self.tether.n_q)
         self.dipole = Dipole.from_environment(config.environment)
-        self._forcing_object = forcing
-        self._current = config.scenario.current
         tp = config.tether
         self.L = tp.length
         self.EA = tp.axial_stiffness
@@ -116,81 +142,80 @@ class EDTModel:
         self.rho = tp.linear_density
         self.mu = config.environment.mu
         self.opts = config.model
-        self._body_args = (
-            self.mu, config.body_a.mass, config.body_b.mass,
-            np.array(config.body_a.inertia), np.array(config.body_b.inertia),
-            np.array(config.body_a.attachment), np.array(config.body_b.attachment),
-            self.opts.tether_force_on_orbit, self.opts.tether_torques, self.opts.gravity_gradient_torque,
-            self.opts.orbital_frame == "osculating",
-        )
-        self.s_quad = self.tether.s
-        self._no_forcing = np.zeros((3, 1))
-        self._zero3 = np.zeros(3)
         self.consistent = self.opts.end_coupling == "consistent"
-        self._disc, self._mass = self.tether.kernel_arrays(self.consistent)
-        self._prm = (self.L, self.EA, self.c, self.rho, tp.slack) + self._body_args
-        self._dip = (self.dipole.mu_M, self.dipole.u_ECEF, self.dipole.rotation_rate,
-                     self.dipole.greenwich_angle, self._current)
+        self.s_quad = self.tether.s
+        #: the records the kernels read (edt_dynamics.records)
+        self.params = ModelParams(
+            L=self.L, EA=self.EA, c=self.c, rho=self.rho, slack=tp.slack, mu=self.mu,
+            mA=config.body_a.mass, mB=config.body_b.mass,
+            IA=np.array(config.body_a.inertia, dtype=float), IB=np.array(config.body_b.inertia, dtype=float),
+            pA=np.array(config.body_a.attachment, dtype=float), pB=np.array(config.body_b.attachment, dtype=float),
+            force_on_orbit=self.opts.tether_force_on_orbit, tether_torques=self.opts.tether_torques,
+            gravity_gradient=self.opts.gravity_gradient_torque,
+            osculating_frame=self.opts.orbital_frame == "osculating",
+        )
+        field = FieldParams(mu_M=self.dipole.mu_M, u_ECEF=np.asarray(self.dipole.u_ECEF, dtype=float),
+                            rotation_rate=self.dipole.rotation_rate, greenwich_angle=self.dipole.greenwich_angle,
+                            current=config.scenario.current)
+        self.tether_arrays = self.tether.kernel_arrays(self.consistent)
+        self._packed = PackedModel(self.params, field, self.tether_arrays)
+        self._field = field
         self.n_rhs = 0  # work counter: right-hand-side / residual evaluations
-        self._packed = None  # (fb, ib, forcing in Python): see _pack
         self._yp_lu = None  # LU of dR/dy' kept by _solve_residual
         self._yp_columns = None  # see yp_columns
         self._jacobian = None  # see coloured_jacobian
         self._sparsity = None  # see jacobian_sparsity
+        self.forcing = forcing
 
     @property
     def forcing(self):
-        """Manufactured-solution forcing, or None for the physical model."""
-        return self._forcing_object
+        """Manufactured-solution forcing, or None for the physical model.
+
+        An object ``forcing(t, model, y) -> (f_T_O (3, P), f_L_O (3,))`` (the
+        extra specific loads of :func:`edt_dynamics.kernels.residual`, m/s^2,
+        F_O), evaluated from Python; if it also offers ``compiled(model)``
+        returning a :class:`CompiledForcing` (or None), the compiled form is
+        used instead, inside the residual call and from C.
+        """
+        return self._forcing
 
     @forcing.setter
     def forcing(self, forcing) -> None:
-        self._forcing_object = forcing
-        self._packed = None
+        self._forcing = forcing
+        compiled = getattr(forcing, "compiled", None)
+        self._compiled = compiled(self) if compiled is not None else None
+
+    @property
+    def field(self) -> FieldParams:
+        """The dipole and the current as the kernels' record (the current read from the packed records)."""
+        return self._field._replace(current=self.current)
 
     @property
     def current(self) -> float:
-        """Tether current i (A), positive from A to B."""
-        return self._current
+        """Tether current i (A), positive from A to B: kept in the packed records only (:class:`PackedModel`)."""
+        return self._packed.current
 
     @current.setter
     def current(self, amperes: float) -> None:
-        self._current = float(amperes)
-        self._dip = self._dip[:4] + (self._current,)
-        if self._packed is not None:
-            self._packed[0][K.CURRENT_SLOT] = self._current
+        self._packed.current = float(amperes)
 
-    def packed(self) -> tuple:
-        """``(fb, ib, forcing_in_python)``: the packed constants of :func:`edt_dynamics.kernels.residual_packed`.
+    def packed(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(fb, ib)``: the packed records (:func:`edt_dynamics.records.pack`), built once, current updated in place."""
+        return self._packed.fb, self._packed.ib
 
-        The arrays are updated in place when the current changes; they are
-        rebuilt (new arrays) only if the forcing is replaced.
+    def c_residual(self) -> tuple[int, np.ndarray] | None:
+        """``(address, mb)`` of the model's plain C residual and the forcing array it reads, or None.
+
+        The production residual for the physical model; the forcing's own for a
+        compiled forcing; None for a forcing evaluated in Python.
         """
-        return self._packed or self._pack()
-
-    def _pack(self) -> tuple:
-        """The model's constants in the two arrays of :func:`edt_dynamics.kernels.pack_model` (built once).
-
-        A manufactured forcing that offers ``kernel_tables`` is packed too and
-        evaluated inside the compiled call; any other forcing is called from
-        Python (third entry True).
-        """
-        tables = None
-        if self.forcing is not None and hasattr(self.forcing, "kernel_tables"):
-            tables = self.forcing.kernel_tables(self)
-        fb, ib = K.pack_model(self._disc, self._mass, self._prm, self._dip, tables)
-        self._packed = (fb, ib, self.forcing is not None and tables is None)
-        return self._packed
+        if self._forcing is None:
+            return RC.production_address(), _NO_TABLES
+        if self._compiled is not None:
+            return self._compiled.c_residual(), self._compiled.tables
+        return None
 
     # ------------------------------------------------------------------ forms
-    def _forcing(self, t: float, y: np.ndarray):
-        """Manufactured forcing in F_O, or placeholders for the physical model."""
-        self.n_rhs += 1
-        if self.forcing is None:
-            return self._no_forcing, self._zero3, False
-        f_T, f_L = self.forcing(t, self, y)
-        return f_T, f_L, True
-
     def rhs(self, t: float, y: np.ndarray) -> np.ndarray:
         """Explicit form ``y' = F(t, y)``.
 
@@ -201,12 +226,14 @@ class EDTModel:
         """
         if self.consistent:
             return self._solve_residual(t, y)
-        fb, ib, python_forcing = self._packed or self._pack()
-        if python_forcing:
-            g_dot, load = K.equations_packed(t, y, fb, ib, *self._forcing(t, y))
+        fb, ib = self.packed()
+        self.n_rhs += 1
+        if self._forcing is None:
+            g_dot, load = K.equations_packed(t, y, fb, ib)
+        elif self._compiled is not None:
+            g_dot, load = self._compiled.equations(t, y, fb, ib, self._compiled.tables)
         else:
-            self.n_rhs += 1
-            g_dot, load = K.equations_packed(t, y, fb, ib, self._no_forcing, self._zero3, False)
+            g_dot, load = K.equations_loaded(t, y, fb, ib, *self._forcing(t, self, y))
         out = np.empty_like(y)
         out[: S.N_GLOBAL] = g_dot
         out[self.layout.q] = y[self.layout.q_dot]
@@ -302,16 +329,17 @@ class EDTModel:
 
         The tether rows take alpha'', beta'' and omega_A' from ``y'`` rather
         than from the chain, so that they do not depend on the end coordinates.
-        One compiled call on the packed model (:meth:`_pack`): the numbers of
-        :func:`edt_dynamics.kernels.residual` with the forcing of ``self.forcing``,
-        bit for bit, without the cost of passing the argument tuples.
+        One compiled call on the packed records: the numbers the C residual
+        (:mod:`edt_dynamics.residual_callback`) computes, bit for bit.
         """
-        fb, ib, python_forcing = self._packed or self._pack()
-        if python_forcing:
-            K.residual_packed(t, y, yp, res, fb, ib, *self._forcing(t, y))
-        else:  # no forcing, or the manufactured forcing evaluated inside the compiled call
-            self.n_rhs += 1
-            K.residual_packed(t, y, yp, res, fb, ib, self._no_forcing, self._zero3, False)
+        fb, ib = self.packed()
+        self.n_rhs += 1
+        if self._forcing is None:
+            K.residual_packed(t, y, yp, res, fb, ib)
+        elif self._compiled is not None:
+            self._compiled.residual(t, y, yp, res, fb, ib, self._compiled.tables)
+        else:
+            K.residual_loaded(t, y, yp, res, fb, ib, *self._forcing(t, self, y))
 
     # ------------------------------------------------------------- structure
     def jacobian_sparsity(self) -> sp.csc_matrix:

@@ -22,12 +22,6 @@ def vec(a):
 
 
 @jit
-def mat(A):
-    """A (3, 3) array as a tuple of rows."""
-    return (A[0, 0], A[0, 1], A[0, 2]), (A[1, 0], A[1, 1], A[1, 2]), (A[2, 0], A[2, 1], A[2, 2])
-
-
-@jit
 def array(v):
     """A vector as a (3,) array."""
     out = np.empty(3)

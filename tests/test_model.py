@@ -229,40 +229,43 @@ def _mms_model(num_elements, coupling="consistent"):
     return EDTModel(config, ManufacturedForcing(solution)), solution
 
 
+class _PythonForcing:
+    """The same manufactured forcing, evaluated from Python only (no ``compiled``)."""
+
+    def __init__(self, forcing):
+        self.forcing = forcing
+
+    def __call__(self, t, model, y):
+        return self.forcing(t, model, y)
+
+
 @pytest.mark.parametrize("coupling", ["consistent", "paper"])
 @pytest.mark.parametrize("num_elements", [2, 9])
-def test_packed_residual_is_the_tuple_kernels_bit_for_bit(num_elements, coupling):
-    """EDTModel.residual/rhs (packed model, forcing inside the compiled call) = kernels.residual/equations
-    with the forcing of ManufacturedForcing.__call__, at states off the solution and after a current change.
-
-    With the consistent coupling the explicit form solves the residual form (EDTModel.rhs), so there
-    rhs is checked by its residual instead of against the explicit kernel."""
-    from edt_dynamics import kernels as K
-
+def test_the_compiled_forcing_is_the_python_forcing(num_elements, coupling):
+    """The manufactured forcing evaluated inside the compiled residual (edt_dynamics.mms.kernels) and
+    handed in from Python through the extra-load hook give the same residual and explicit form, at
+    states off the solution and after a current change (to rounding)."""
     model, solution = _mms_model(num_elements, coupling)
+    python = EDTModel(model.config, _PythonForcing(model.forcing))
+    assert model.c_residual() is not None and python.c_residual() is None
     y0 = solution.initial_state(model)
     rng = np.random.default_rng(3)
     for k in range(4):
         if k == 2:
-            model.current = -0.7
+            model.current = python.current = -0.7
         y = y0 * (1 + 1e-3 * rng.standard_normal(y0.size))
         yp = model.rhs(0.4 * k, y) * (1 + 1e-2 * rng.standard_normal(y0.size))
         res, ref = np.zeros_like(y), np.zeros_like(y)
         n0 = model.n_rhs
         model.residual(0.4 * k, y, yp, res)
         assert model.n_rhs == n0 + 1
-        f_T, f_L = model.forcing(0.4 * k, model, y)
-        K.residual(0.4 * k, y, yp, ref, model._disc, model._mass, model._prm, model._dip, f_T, f_L, True)
-        np.testing.assert_array_equal(res, ref)
-        out = model.rhs(0.4 * k, y)
-        if model.consistent:
-            model.residual(0.4 * k, y, out, res)
-            scale = np.abs(model.tether.mass_times(out[model.layout.q_dot])).max()
-            assert np.abs(res).max() < 1e-12 * scale
-            continue
-        g_dot, load = K.equations(0.4 * k, y, y, False, model._disc, model._prm, model._dip, f_T, f_L, True)
-        np.testing.assert_array_equal(out[: S.N_GLOBAL], g_dot)
-        np.testing.assert_array_equal(out[model.layout.q_dot], model.tether.solve_mass(load))
+        python.residual(0.4 * k, y, yp, ref)
+        np.testing.assert_allclose(res, ref, rtol=1e-13, atol=1e-13 * np.abs(ref).max())
+        out, out_ref = model.rhs(0.4 * k, y), python.rhs(0.4 * k, y)
+        np.testing.assert_allclose(out, out_ref, rtol=1e-10, atol=1e-12 * np.abs(out_ref).max())
+        model.residual(0.4 * k, y, out, res)  # the explicit form solves the residual form
+        scale = np.abs(model.tether.mass_times(out[model.layout.q_dot])).max()
+        assert np.abs(res[model.layout.q_dot]).max() < 1e-10 * scale
 
 
 def test_a_forcing_that_changes_call_is_called_from_python():
@@ -275,7 +278,7 @@ def test_a_forcing_that_changes_call_is_called_from_python():
 
     model, solution = _mms_model(3)
     doubled = EDTModel(model.config, Doubled(solution))
-    assert doubled.forcing.kernel_tables(doubled) is None
+    assert doubled.forcing.compiled(doubled) is None and doubled.c_residual() is None
     y = solution.initial_state(model)
     yp = model.rhs(0.0, y)
     r1, r2 = np.zeros_like(y), np.zeros_like(y)

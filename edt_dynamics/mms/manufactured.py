@@ -28,8 +28,10 @@ import numpy as np
 
 from .. import state as S
 from ..initial import initial_elements, initial_globals
-from ..kernels import harmonic_forcing, manufactured_forcing
+from ..model import CompiledForcing
 from ..orbit import orbit_kinematics
+from . import callback
+from . import kernels as MK
 
 # f(t) -> (value, first derivative, second derivative)
 TimeFunction = Callable[[float], tuple[float, float, float]]
@@ -185,31 +187,32 @@ class ManufacturedForcing:
             self._tables[key] = quad + end
         return self._tables[key]
 
-    def kernel_tables(self, model) -> tuple | None:
-        """``(harmonics (5, 3), Sv, Ss, Sss, Sv_end, Ss_end)`` for the packed kernels, or None.
+    def compiled(self, model):
+        """The compiled form of this forcing for ``model`` (:class:`edt_dynamics.model.CompiledForcing`), or None.
 
-        With these :func:`edt_dynamics.kernels.residual_packed` evaluates this forcing
-        (:func:`edt_dynamics.kernels.harmonic_forcing`, exactly what :meth:`__call__`
-        does) inside the residual call. None if the time functions are not all
-        :class:`Harmonic` or if a subclass changes :meth:`__call__`: the model then
-        calls the forcing from Python.
+        With harmonic time functions the forcing is evaluated inside the
+        residual call and from C (:mod:`edt_dynamics.mms.kernels`,
+        :mod:`edt_dynamics.mms.callback`: exactly what :meth:`__call__` does).
+        None if the time functions are not all :class:`Harmonic` or if a
+        subclass changes :meth:`__call__`: the model then calls the forcing
+        from Python.
         """
         if self._harmonics is None or type(self).__call__ is not ManufacturedForcing.__call__:
             return None
-        return (self._harmonics, *self._spatial_tables(model))
+        return CompiledForcing(residual=MK.residual, equations=MK.equations, c_residual=callback.address,
+                               tables=MK.pack_tables(self._harmonics, *self._spatial_tables(model)))
 
     def __call__(self, t: float, model, y: np.ndarray):
         if self._harmonics is not None:
-            return harmonic_forcing(t, self._harmonics, *self._spatial_tables(model), model.s_quad, y, model._prm,
-                                    model._dip)
+            return MK.harmonic_forcing(t, self._harmonics, *self._spatial_tables(model), model.s_quad, y,
+                                       model.params, model.field)
         sol = self.solution
         lib, alpha_dd, beta_dd = sol.libration(t)
         a = np.array([f(t) for f in sol.time])
         k_lorentz = model.current / model.rho if model.dipole.mu_M != 0.0 else 0.0
-        return manufactured_forcing(
+        return MK.manufactured_forcing(
             a, lib, np.array([alpha_dd, beta_dd]), *self._spatial_tables(model), model.s_quad,
-            y[: S.N_GLOBAL], model.L, model.dipole.axis_N(t), model.dipole.mu_M, k_lorentz,
-            model.EA, model.c, model.rho, *model._body_args,
+            y[: S.N_GLOBAL], model.dipole.axis_N(t), k_lorentz, model.params, model.dipole.mu_M,
         )
 
 

@@ -1,4 +1,4 @@
-"""What the model needs from a tether discretisation (FEM now, AMM later).
+"""What the model needs from a tether discretisation (the FEM of :mod:`.fem`, the AMM of :mod:`.amm`).
 
 A discretisation represents the displacements ``(u, v, w)(s_bar, t)`` of
 eq. (24) as linear maps of the tether coordinates ``q`` (FEM nodal values and
@@ -44,8 +44,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from .._jit import jit
-
-FIELDS = ("u", "v", "w", "du", "dv", "dw")
+from ..records import TetherArrays
 
 
 @jit
@@ -286,21 +285,21 @@ class TetherDiscretisation:
         """Number of quadrature points P."""
         return self.s.size
 
-    def kernel_arrays(self, consistent: bool = True) -> tuple:
-        """What the compiled residual needs: ``(n_q, end_slopes (6, n_q), tip, tip_row, basis CSR,
-        test CSR, s, weights, end_test, tip_scale, end_phi, end_dphi, end_mass, end_gamma, gamma,
-        consistent)`` (see :func:`edt_dynamics.kernels.equations`), and the mass CSR.
+    def kernel_arrays(self, consistent: bool = True) -> TetherArrays:
+        """What the compiled residual needs, as the named record :data:`edt_dynamics.records.TetherArrays`.
 
         ``consistent`` selects the end coupling (``model.end_coupling``).
         """
         b, bt, m = self._basis, self._basis_T, self._mass
-        disc = (self.n_q, np.ascontiguousarray(self.end_slopes.reshape(6, -1)), np.ascontiguousarray(self.tip),
-                self.tip_row, b.indptr, b.indices, b.data, bt.indptr, bt.indices, bt.data,
-                np.ascontiguousarray(self.s), np.ascontiguousarray(self.weights),
-                np.ascontiguousarray(self.end_test, dtype=float), float(self.tip_scale),
-                self.end_phi, self.end_dphi, np.ascontiguousarray(self.end_mass),
-                np.ascontiguousarray(self.end_gamma), self.gamma, bool(consistent))
-        return disc, (m.indptr, m.indices, m.data)
+        c = np.ascontiguousarray
+        return TetherArrays(
+            n_q=self.n_q, ends=c(self.end_slopes.reshape(6, -1)), tip=c(self.tip), tip_row=self.tip_row,
+            b_ptr=b.indptr, b_idx=b.indices, b_val=b.data, bt_ptr=bt.indptr, bt_idx=bt.indices, bt_val=bt.data,
+            s=c(self.s), weights=c(self.weights), end_test=c(self.end_test, dtype=float),
+            tip_scale=float(self.tip_scale), end_phi=self.end_phi, end_dphi=self.end_dphi, end_mass=c(self.end_mass),
+            end_gamma=c(self.end_gamma), gamma=self.gamma, consistent=bool(consistent),
+            m_ptr=m.indptr, m_idx=m.indices, m_val=m.data,
+        )
 
     def tip_displacement(self, q: np.ndarray) -> np.ndarray:
         """w(L) = ``tip @ q`` (m), for coordinates or their rates, ``(n_q,)`` or ``(k, n_q)``."""

@@ -1,0 +1,174 @@
+"""The named records the compiled kernels read, and their packed form for C callbacks.
+
+A kernel reads the model by name (``p.EA``, ``tether.end_mass``), never by
+position. Three records hold everything constant between two changes of the
+current:
+
+- :data:`ModelParams`: the tether's and bodies' parameters and the model
+  options (SI units, body-axis vectors);
+- :data:`FieldParams`: the magnetic dipole and the current (the one place
+  the current lives while the model runs, see :class:`PackedModel`);
+- :data:`TetherArrays`: the discretisation's arrays
+  (:meth:`edt_dynamics.tether.discretisation.TetherDiscretisation.kernel_arrays`).
+
+They are namedtuples, which numba compiles to plain structs: reading a field
+by name costs nothing. A C callback cannot take them, so
+:func:`pack` writes all three into one float64 and one int32 array, laid
+out by :data:`LAYOUT` (every field's kind and slot, derived from the field
+lists below), and :func:`unpack` rebuilds them from those arrays inside
+compiled code (views, no copies). Adding a parameter: add it to its record,
+to :data:`LAYOUT` by kind, read it in the kernel that uses it (a test checks
+that pack and unpack agree on every field).
+"""
+
+from __future__ import annotations
+
+from collections import namedtuple
+
+import numpy as np
+
+from ._jit import jit
+
+#: Parameters of the tether, the bodies and the model options (m, N, N s, kg/m, m^3/s^2, kg, kg m^2, m; flags).
+ModelParams = namedtuple("ModelParams", (
+    "L", "EA", "c", "rho", "slack", "mu", "mA", "mB", "IA", "IB", "pA", "pB",
+    "force_on_orbit", "tether_torques", "gravity_gradient", "osculating_frame",
+))
+#: Dipole strength (T m^3), Earth-fixed axis (-), Earth rotation rate (rad/s), Greenwich angle at t = 0 (rad), current (A).
+FieldParams = namedtuple("FieldParams", ("mu_M", "u_ECEF", "rotation_rate", "greenwich_angle", "current"))
+#: The discretisation's arrays (see TetherDiscretisation.kernel_arrays) and the mass matrix's CSR arrays.
+TetherArrays = namedtuple("TetherArrays", (
+    "n_q", "ends", "tip", "tip_row", "b_ptr", "b_idx", "b_val", "bt_ptr", "bt_idx", "bt_val", "s", "weights",
+    "end_test", "tip_scale", "end_phi", "end_dphi", "end_mass", "end_gamma", "gamma", "consistent",
+    "m_ptr", "m_idx", "m_val",
+))
+
+#: Every field by kind: header integers (``int``, ``bool``), float scalars, and int / float array segments.
+LAYOUT = {
+    "int": ("n_q", "tip_row", "n_points"),
+    "bool": ("slack", "force_on_orbit", "tether_torques", "gravity_gradient", "osculating_frame", "consistent"),
+    "float": ("L", "EA", "c", "rho", "mu", "mA", "mB", "tip_scale", "mu_M", "rotation_rate", "greenwich_angle",
+              "current"),
+    "iarray": ("b_ptr", "b_idx", "bt_ptr", "bt_idx", "m_ptr", "m_idx"),
+    "farray": ("b_val", "bt_val", "m_val", "s", "weights", "ends", "tip", "end_test", "IA", "IB", "pA", "pB",
+               "u_ECEF", "end_phi", "end_dphi", "end_mass", "end_gamma", "gamma"),
+}
+
+_Slots = namedtuple("_Slots", [name for kind in LAYOUT.values() for name in kind])
+#: Slot of every field within its kind (header integers and flags share one numbering, before the segments)
+SLOT = _Slots(*[k for kind in LAYOUT.values() for k in range(len(kind))])
+_N_HEADER_INTS = len(LAYOUT["int"]) + len(LAYOUT["bool"])
+_BOOL0 = len(LAYOUT["int"])  # flags follow the integers in the header
+_ISEG = _N_HEADER_INTS  # then (start, length) of every int segment, then of every float segment
+_FSEG = _ISEG + 2 * len(LAYOUT["iarray"])
+_HEADER = _FSEG + 2 * len(LAYOUT["farray"])
+_N_FLOATS = len(LAYOUT["float"])
+
+
+def _values(params: ModelParams, field: FieldParams, tether: TetherArrays) -> dict:
+    values = {**params._asdict(), **field._asdict(), **tether._asdict()}
+    values["n_points"] = np.size(tether.s)
+    return values
+
+
+def pack(params: ModelParams, field: FieldParams, tether: TetherArrays) -> tuple[np.ndarray, np.ndarray]:
+    """The records as ``(fb float64, ib int32)`` in the layout :func:`unpack` reads.
+
+    Fields not named in :data:`LAYOUT` are an error, so a new parameter cannot be dropped silently.
+    """
+    values = _values(params, field, tether)
+    missing = set(values) - {name for kind in LAYOUT.values() for name in kind}
+    if missing:
+        raise ValueError(f"record fields without a place in records.LAYOUT: {sorted(missing)}")
+    header = np.zeros(_HEADER, dtype=np.int64)
+    for k, name in enumerate(LAYOUT["int"]):
+        header[k] = int(values[name])
+    for k, name in enumerate(LAYOUT["bool"]):
+        header[_BOOL0 + k] = bool(values[name])
+    ints = [np.asarray(values[name], dtype=np.int64).ravel() for name in LAYOUT["iarray"]]
+    floats = [np.asarray(values[name], dtype=float).ravel() for name in LAYOUT["farray"]]
+    start = _HEADER
+    for k, a in enumerate(ints):
+        header[_ISEG + 2 * k: _ISEG + 2 * k + 2] = start, a.size
+        start += a.size
+    start = _N_FLOATS
+    for k, a in enumerate(floats):
+        header[_FSEG + 2 * k: _FSEG + 2 * k + 2] = start, a.size
+        start += a.size
+    ib = np.concatenate([header, *ints]).astype(np.int32)
+    fb = np.concatenate([np.array([values[name] for name in LAYOUT["float"]], dtype=float), *floats])
+    return fb, ib
+
+
+@jit
+def _int(ib, slot):
+    return np.int64(ib[slot])
+
+
+@jit
+def _flag(ib, slot):
+    return ib[_BOOL0 + slot] != 0
+
+
+@jit
+def _iarr(ib, slot):
+    o = ib[_ISEG + 2 * slot]
+    return ib[o:o + ib[_ISEG + 2 * slot + 1]]
+
+
+@jit
+def _farr(fb, ib, slot):
+    o = ib[_FSEG + 2 * slot]
+    return fb[o:o + ib[_FSEG + 2 * slot + 1]]
+
+
+@jit
+def unpack(fb, ib):
+    """``(ModelParams, FieldParams, TetherArrays)`` from the arrays of :func:`pack` (views into them)."""
+    n_q, P = _int(ib, SLOT.n_q), _int(ib, SLOT.n_points)
+    params = ModelParams(
+        L=fb[SLOT.L], EA=fb[SLOT.EA], c=fb[SLOT.c], rho=fb[SLOT.rho], slack=_flag(ib, SLOT.slack),
+        mu=fb[SLOT.mu], mA=fb[SLOT.mA], mB=fb[SLOT.mB], IA=_farr(fb, ib, SLOT.IA), IB=_farr(fb, ib, SLOT.IB),
+        pA=_farr(fb, ib, SLOT.pA), pB=_farr(fb, ib, SLOT.pB), force_on_orbit=_flag(ib, SLOT.force_on_orbit),
+        tether_torques=_flag(ib, SLOT.tether_torques), gravity_gradient=_flag(ib, SLOT.gravity_gradient),
+        osculating_frame=_flag(ib, SLOT.osculating_frame),
+    )
+    field = FieldParams(
+        mu_M=fb[SLOT.mu_M], u_ECEF=_farr(fb, ib, SLOT.u_ECEF), rotation_rate=fb[SLOT.rotation_rate],
+        greenwich_angle=fb[SLOT.greenwich_angle], current=fb[SLOT.current],
+    )
+    tether = TetherArrays(
+        n_q=n_q, ends=_farr(fb, ib, SLOT.ends).reshape((6, n_q)), tip=_farr(fb, ib, SLOT.tip),
+        tip_row=_int(ib, SLOT.tip_row), b_ptr=_iarr(ib, SLOT.b_ptr), b_idx=_iarr(ib, SLOT.b_idx),
+        b_val=_farr(fb, ib, SLOT.b_val), bt_ptr=_iarr(ib, SLOT.bt_ptr), bt_idx=_iarr(ib, SLOT.bt_idx),
+        bt_val=_farr(fb, ib, SLOT.bt_val), s=_farr(fb, ib, SLOT.s), weights=_farr(fb, ib, SLOT.weights),
+        end_test=_farr(fb, ib, SLOT.end_test).reshape((n_q, 3)), tip_scale=fb[SLOT.tip_scale],
+        end_phi=_farr(fb, ib, SLOT.end_phi).reshape((2, 3, P)),
+        end_dphi=_farr(fb, ib, SLOT.end_dphi).reshape((2, 3, P)),
+        end_mass=_farr(fb, ib, SLOT.end_mass).reshape((2, 3, n_q)),
+        end_gamma=_farr(fb, ib, SLOT.end_gamma).reshape((2, 3)),
+        gamma=_farr(fb, ib, SLOT.gamma).reshape((n_q, 3)), consistent=_flag(ib, SLOT.consistent),
+        m_ptr=_iarr(ib, SLOT.m_ptr), m_idx=_iarr(ib, SLOT.m_idx), m_val=_farr(fb, ib, SLOT.m_val),
+    )
+    return params, field, tether
+
+
+class PackedModel:
+    """The packed records of one model, and the one place its current lives.
+
+    ``fb`` and ``ib`` are built once; changing :attr:`current` writes its
+    slot in place, so every path (Python residual, C callback, Jacobian)
+    reads the same value.
+    """
+
+    def __init__(self, params: ModelParams, field: FieldParams, tether: TetherArrays):
+        self.fb, self.ib = pack(params, field, tether)
+
+    @property
+    def current(self) -> float:
+        """Tether current i (A)."""
+        return float(self.fb[SLOT.current])
+
+    @current.setter
+    def current(self, amperes: float) -> None:
+        self.fb[SLOT.current] = amperes
