@@ -264,12 +264,15 @@ def momentum_defect(model, t: float, y: np.ndarray, h: float = 1e-3) -> dict:
     int rho v_T ds + m_B v_B (inertial velocities, the tether at the model's
     quadrature points) and F_gravity the point-mass gravity on all three. For the
     continuum it is zero: the end forces T(0, t) on A and -T(L, t) on B
-    balance the tether's own momentum equation. The discrete model applies the
-    *pointwise* end tensions, not the Galerkin-consistent reactions of the
-    constrained end coordinates, so a defect of the size of the discretisation
-    error remains. Everything moves at about the orbital speed, so the defect
-    does work ``defect . v_A`` on the system: with i = 0 and c = 0 this is the
-    whole of dE/dt (:func:`energy_rate`).
+    balance the tether's own momentum equation. With the paper's coupling
+    (``model.end_coupling: paper``) the discrete model applies the *pointwise*
+    end tensions, not the Galerkin-consistent reactions of the constrained end
+    coordinates, so a defect of the size of the discretisation error remains;
+    everything moves at about the orbital speed, so the defect does work
+    ``defect . v_A`` on the system: with i = 0 and c = 0 this is the whole of
+    dE/dt (:func:`energy_rate`). The default consistent coupling applies the
+    reactions, and the defect is at rounding (docs/model/end-coupling.md,
+    docs/verification.md#energy-and-momentum).
 
     Returns
     -------

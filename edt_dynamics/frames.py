@@ -1,4 +1,4 @@
-"""Reference frames, direction cosine matrices and unit quaternions.
+"""Reference frames, direction cosine matrices and unit quaternions (docs/model/frames-and-state.md#frames).
 
 Conventions (used everywhere in the package):
 

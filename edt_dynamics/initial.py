@@ -42,7 +42,7 @@ def gravity_gradient_field(cfg):
     """Quasi-static stretch of a radial tether, as ``fields(s) -> (6, n)``.
 
     Tension from the tidal acceleration 3 n^2 x of the tether mass above s
-    and of body B: ``T(s) = 3 n^2 [m_B (L + |p|) + rho (L^2 - s^2) / 2]``,
+    and of body B: ``T(s) = 3 n^2 [m_B (L + |p_A3| + |p_B3|) + rho (L^2 - s^2) / 2]``,
     strain T / EA, w = integral of the strain. Good to a few per cent, which
     is all it needs to be: it only removes most of the start-up transient.
     """

@@ -1,5 +1,7 @@
 """Time integration: SUNDIALS IDA on the residual form (fast), scipy on the explicit form (reference).
 
+Structure and restarts: docs/model/solver.md#integrators, docs/model/solver.md#restarts.
+
 The fast path keeps the mass matrix on the left (``M q'' = f``); the
 Jacobian is built by coloured finite differences on the structural sparsity
 of the residual (:meth:`EDTModel.jacobian_sparsity`) and factored by a

@@ -11,13 +11,14 @@ two parts are kept separately:
 - ``dR/dy'``: identity on the global and position rows, the mass matrix on
   the tether rows, and the columns of :attr:`EDTModel.yp_columns`
   (alpha'', beta'', omega_A'; with the consistent end coupling also the
-  tether accelerations near the ends and, for osculating kinematics, the
-  element rates) by finite differences of the (linear) dependence on them;
+  tether accelerations near the ends and the element rates, whatever the
+  frame option) by finite differences of the (linear) dependence on them;
 
 and the pair is reused, with the new ``cj``, until it is ``refresh_every``
 calls old or IDA asks twice at the same time (a convergence failure). This
 is the Jacobian reuse of scipy's BDF and of MATLAB's ode15s; it changes
-only how fast Newton converges, never the accuracy of the solution.
+only how fast Newton converges, never the accuracy of the solution
+(docs/model/solver.md#the-jacobian).
 """
 
 from __future__ import annotations

@@ -1,5 +1,7 @@
 """Compiled kernels of the right-hand side (numba): the body chain and the pointwise tether loads.
 
+The equations: docs/model/equations.md; the residual form: docs/model/solver.md#the-residual-form.
+
 These are the hot path: IDA calls the residual about once per step, and a
 2 pi s verification run at rtol = 1e-12 takes over a thousand steps. The
 kernels take and return plain arrays so that numba compiles them; the model

@@ -1,5 +1,7 @@
 """Tilted dipole geomagnetic field fixed to the rotating Earth, eq. (23).
 
+See docs/model/equations.md#magnetic-field-and-lorentz-force.
+
 The dipole comes from the IGRF degree-1 Gauss coefficients (docs/model/paper-notes.md): with
 the potential ``V = R (R/r)^2 [g10 P10 + (g11 cos phi + h11 sin phi) P11]``
 the dipole moment points along ``(g11, h11, g10)`` in Earth-fixed axes (to the

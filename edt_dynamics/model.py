@@ -1,6 +1,12 @@
 """The EDT equations of motion (paper Sec. II) in explicit and residual form.
 
-Evaluation follows the explicit chain of docs/model/paper-notes.md, item 9: the end tensions
+The equations and their evaluation order: docs/model/equations.md; the forms
+and the solver: docs/model/solver.md. Two end couplings (``model.end_coupling``):
+the default *consistent* coupling takes the end forces on A and B from the
+reactions of the weak form's constrained end rows (docs/model/end-coupling.md),
+which contain the tether accelerations, so its explicit form solves the
+residual form (:meth:`EDTModel.rhs`). The paper's *pointwise* coupling
+follows the explicit chain of docs/model/paper-notes.md, item 9: the end tensions
 T(0, t), T(L, t) depend only on tether positions and velocities; they give
 r_A'' (eq. 1), omega_A', omega_B' (eqs. 3-4), hence p_A'', p_B'', B_L (eq. 16),
 alpha'', beta'' (eqs. 14-15) and w''(L) (eq. 38), hence omega_{E/N}'; the
@@ -18,6 +24,10 @@ All tether vectors are in F_E components. Two forms are offered:
   mass matrix on the left and takes alpha'', beta'' and omega_A' from ``y'``,
   so that every tether row couples only to its neighbours and a few global
   states: the Jacobian is sparse (:meth:`EDTModel.jacobian_sparsity`).
+
+The kernels read the model as named records (:mod:`edt_dynamics.records`:
+:attr:`EDTModel.params`, :attr:`EDTModel.field`, :attr:`EDTModel.tether_arrays`),
+packed once into two arrays that Python and C callers share.
 """
 
 from __future__ import annotations
@@ -346,10 +356,12 @@ class EDTModel:
         """Structural non-zeros of ``dR/dy + c dR/dy'`` for the residual form.
 
         Global rows (and the boundary-condition row) couple to all globals and
-        to the tether coordinates of the end tensions and w(L); tether rows
+        to the tether coordinates of the end forces and w(L); tether rows
         couple to their neighbours through shared elements, to all globals,
-        and to the coordinates of T(0, t) (through r_A''). Built once; the
-        matrix returned is shared, not to be modified.
+        and, with the paper's coupling, to the coordinates of T(0, t) (through
+        r_A''; the consistent coupling's tether rows take a_D from the element
+        rates instead). Built once; the matrix returned is shared, not to be
+        modified (docs/model/solver.md#the-jacobian).
         """
         if self._sparsity is None:
             self._sparsity = self._sparsity_pattern()

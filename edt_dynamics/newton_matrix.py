@@ -5,23 +5,26 @@ global equations, ``q' - q_dot = 0`` and ``M q_dot' = load``. In ``J`` the
 middle block is exactly ``[0, cj I, -I]``, so ``dq = (b_q + dq_dot) / cj``
 eliminates it, leaving a system in ``(dg, dq_dot)`` whose tether-tether part
 ``A = J_vv + J_vq / cj`` couples only neighbouring coordinates (FEM) except
-for a few dense rows and columns: the coordinates of the end tension
-T(0, t), which reach every tether row through r_A'', and the global states,
-which reach every row through the frames.
+for a few dense rows and columns: the global states, which reach every row
+through the frames; with the paper's coupling also the coordinates of the end
+tension T(0, t), which reach every tether row through r_A''; with the
+consistent coupling the tip row, whose reactions couple both end elements
+(:attr:`EDTModel.border_coordinates`).
 
 Those dense rows and columns form a *border* ``b``; the rest, the
 *interior* ``i``, is reordered by reverse Cuthill-McKee into a band. The
 reduced system ``[[A_bb, A_bi], [A_ib, A_ii]]`` is solved by block
 elimination: band LU of ``A_ii``, ``W = A_ii^-1 A_ib``, dense LU of the
-Schur complement ``S = A_bb - A_bi W`` (size of the border, ~40). Where no
+Schur complement ``S = A_bb - A_bi W`` (size of the border). Where no
 band is worth having (the AMM's global modes), everything is border and
 this is a dense LU.
 
-At N_e = 32 (n = 410) the border has 27 unknowns and the band half-width
-is 11; one factorisation takes ~0.11 ms and one solve ~15 us called from
-Python (less from C: the Python call passes 21 arguments). SuperLU_MT's
-general sparse LU, which this replaces, was the largest single cost of an
-MMS run.
+At N_e = 32 (n = 410) the border has 25 unknowns with the consistent
+coupling (27 with the paper's) and the band half-width is 11; one
+factorisation takes ~0.11 ms and one solve ~15 us called from Python (less
+from C: the Python call passes 21 arguments). SuperLU_MT's general sparse
+LU, which this replaces, was the largest single cost of an MMS run
+(docs/model/solver.md#border-and-band).
 
 All routines are compiled; :class:`NewtonMatrix` holds the workspace that
 both the factorisation (after each Jacobian) and the solve (each Newton

@@ -1,5 +1,7 @@
 """Osculating classical elements of G_A: kinematics (5)-(6) and Gauss's equations (7)-(12).
 
+See docs/model/equations.md#the-orbit and #orbital-frame-rates.
+
 Element order everywhere: ``(a, e, Omega, I, omega, nu)`` (m, -, rad, rad, rad, rad),
 the paper's ``e = {a e Omega I omega nu}``.
 """

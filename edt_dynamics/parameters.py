@@ -286,7 +286,7 @@ class IntegratorParameters(Validated):
 
     method: str = param(
         "ida", choices=("ida", "scipy-bdf", "scipy-radau"),
-        doc="ida: SUNDIALS IDA, residual form M q'' = f, sparse LU (fast); "
+        doc="ida: SUNDIALS IDA, residual form M q'' = f, structured border-and-band LU (fast); "
         "scipy-*: solve_ivp on the explicit form, dense FD Jacobian (reference)",
     )
     rtol: float = param(1e-8, ge=1e-14, le=1e-2, doc="Relative tolerance")

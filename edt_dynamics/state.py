@@ -1,4 +1,4 @@
-"""The one state layout of the EDT model.
+"""The one state layout of the EDT model (docs/model/frames-and-state.md#the-state-vector).
 
 ``y = [orbit(6), q_A(4), w_A(3), q_B(4), w_B(3), libration(2), libration_rate(2), q(n_q), q_dot(n_q)]``
 

@@ -1,4 +1,4 @@
-"""Assumed modes for the tether, paper Sec. II.B, eqs. (29)-(45).
+"""Assumed modes for the tether, paper Sec. II.B, eqs. (29)-(45) (docs/model/tether.md#assumed-modes).
 
 The displacements are finite sums of generalised coordinates times mode
 functions, eqs. (29)-(31): ``u = sum_j C_1j N_1j(s)``, ``v = sum_j C_2j N_2j(s)``

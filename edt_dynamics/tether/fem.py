@@ -1,4 +1,4 @@
-"""Cubic Hermite finite elements for the tether, eqs. (53)-(66).
+"""Cubic Hermite finite elements for the tether, eqs. (53)-(66) (docs/model/tether.md#finite-elements).
 
 Each of the N_e uniform elements has two nodes with displacement and slope
 DOF for u, v and w. Per docs/model/paper-notes.md (items 1 and 3) the third shape function is

@@ -1,4 +1,4 @@
-"""Kelvin-Voigt tension of the tether, eqs. (20)-(22).
+"""Kelvin-Voigt tension of the tether, eqs. (20)-(22) (docs/model/equations.md#tension).
 
 The strain is computed as ``eps = e2 / (1 + |r'|)`` with
 ``e2 = u'^2 + v'^2 + w'(2 + w')`` rather than ``|r'| - 1``: both are exact,
