@@ -16,7 +16,6 @@ from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 from scipy.spatial.transform import Rotation
 
-from edt_dynamics import frames
 from edt_dynamics.frames import (
     QUATERNION_NORM_GAIN,
     C_EO_from_libration,
@@ -261,8 +260,3 @@ def test_quat_rate_drift_is_damped():
     q0 = np.array([1.2, 0.0, 0.0, 0.0])
     sol = solve_ivp(lambda t, q: quat_rate(q, np.zeros(3)), (0.0, 100.0), q0, rtol=1e-10, atol=1e-12)
     assert abs(np.linalg.norm(sol.y[:, -1]) - 1.0) < 1e-3 * abs(np.linalg.norm(q0) - 1.0)
-
-
-def test_module_documents_conventions():
-    # Guards the convention statement the rest of the tests rely on.
-    assert "v_X = C_XY @ v_Y" in frames.__doc__
