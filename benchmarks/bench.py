@@ -137,6 +137,21 @@ def node_overhead(quick: bool) -> None:
             f"real-time factor {duration / node_wall:.0f}x, log {size / 1e6:.1f} MB")
         row("core alone, same 1 s steps", f"N_e={ne}, {duration:.0f} s", core_wall, node_wall / core_wall,
             f"node overhead {(node_wall - core_wall) / node_wall:.0%} of node wall time")
+        if (ne, every) == (32, 1):
+            library_share(sim, node_wall, samples=int(duration) + 1)
+
+
+def library_share(sim, node_wall: float, samples: int) -> None:
+    """What serializing each sample with rclpy/rosbags instead of edt_ros/cdr.py would add to the node's wall time."""
+    from serialization import per_sample_us
+
+    s = np.linspace(0.0, sim.model.L, sim.config.discretization.num_elements + 1)
+    cost = per_sample_us(sim.model, s, sim.y)
+    extra = (cost["libraries"] - cost["in_place"]) * 1e-6 * samples
+    row("one sample serialized in place (edt_ros/cdr.py)", "10 messages", cost["in_place"] * 1e-6)
+    row("the same by rclpy + rosbags serializers", "10 messages", cost["libraries"] * 1e-6,
+        cost["libraries"] / cost["in_place"],
+        f"would add {extra:.2f} s = {extra / node_wall:.0%} of the node's wall time")
 
 
 def main() -> int:

@@ -26,6 +26,7 @@ import numpy as np
 ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR, little endian, no options
 _STAMP = struct.Struct("<iI")  # builtin_interfaces/Time: int32 sec, uint32 nanosec
 _U32 = struct.Struct("<I")
+_I32 = struct.Struct("<i")
 FLOAT64 = 8  # sensor_msgs/PointField.FLOAT64
 
 
@@ -46,6 +47,10 @@ class _Layout:
         self._align(4)
         self.buf += _U32.pack(value)
 
+    def i32(self, value: int) -> None:
+        self._align(4)
+        self.buf += _I32.pack(value)
+
     def stamp(self) -> int:
         at = self._align(4)
         self.buf += bytes(_STAMP.size)
@@ -60,6 +65,12 @@ class _Layout:
         """Room for ``count`` float64 (zeros); a sequence's length word goes first, see :meth:`sequence`."""
         at = self._align(8)
         self.buf += bytes(8 * count)
+        return at
+
+    def float32s(self, count: int) -> int:
+        """Room for ``count`` float32 (zeros)."""
+        at = self._align(4)
+        self.buf += bytes(4 * count)
         return at
 
     def sequence(self, count: int) -> int:
@@ -83,15 +94,19 @@ class Serialized:
         float64 views into the buffer (writing into them changes the message).
     """
 
-    def __init__(self, layout: _Layout, stamp_at: int, fields: dict[str, tuple[int, tuple[int, ...]]]):
+    def __init__(self, layout: _Layout, stamp_at: int | tuple[int, ...],
+                 fields: dict[str, tuple[int, tuple[int, ...]] | tuple[int, tuple[int, ...], str]]):
         self._buf = layout.buf
-        self._stamp_at = stamp_at
-        self.fields = {name: np.frombuffer(self._buf, "<f8", int(np.prod(shape)), offset).reshape(shape)
-                       for name, (offset, shape) in fields.items()}
+        self._stamps = (stamp_at,) if isinstance(stamp_at, int) else tuple(stamp_at)
+        self.fields = {name: self._view(*spec) for name, spec in fields.items()}
+
+    def _view(self, offset: int, shape: tuple[int, ...], dtype: str = "<f8") -> np.ndarray:
+        return np.frombuffer(self._buf, dtype, int(np.prod(shape)), offset).reshape(shape)
 
     def to_bytes(self, sec: int, nanosec: int) -> bytes:
         """The message stamped ``sec``, ``nanosec`` (a copy: the next sample may refill the buffer)."""
-        _STAMP.pack_into(self._buf, self._stamp_at, sec, nanosec)
+        for at in self._stamps:
+            _STAMP.pack_into(self._buf, at, sec, nanosec)
         return bytes(self._buf)
 
 
@@ -143,3 +158,75 @@ def point_cloud(frame_id: str, field_names: tuple[str, ...], width: int) -> Seri
     layout.buf += bytes(point_step * width)
     layout.u8(1)  # is_dense
     return Serialized(layout, stamp_at, {"points": (data_at, (width, len(field_names)))})
+
+
+def tf_message(frames: list[tuple[str, str]]) -> Serialized:
+    """tf2_msgs/TFMessage of one transform per ``(parent, child)`` frame pair, all with the same stamp.
+
+    Field ``transforms`` (n, 7): translation x, y, z, then rotation x, y, z, w of each transform.
+    """
+    layout = _Layout()
+    layout.u32(len(frames))
+    stamps, rows = [], []
+    for parent, child in frames:  # geometry_msgs/TransformStamped: header, child_frame_id, transform
+        stamps.append(layout.header(parent))
+        layout.string(child)
+        rows.append(layout.float64s(7))
+    fields = {f"transform{k}": (at, (7,)) for k, at in enumerate(rows)}
+    return Serialized(layout, tuple(stamps), fields)
+
+
+#: visualization_msgs/Marker.type values used here
+CUBE, LINE_STRIP = 1, 4
+
+
+def _marker(layout: _Layout, frame_id: str, ns: str, marker_id: int, marker_type: int, n_points: int) -> tuple:
+    """One visualization_msgs/Marker (action ADD, lifetime 0, no texture or mesh); returns its offsets.
+
+    Returns ``(stamp, pose, scale, color, points, colors)`` offsets: pose 7 float64
+    (position, orientation x y z w), scale 3 float64, color 4 float32 (r g b a),
+    ``n_points`` points (3 float64 each) and as many colours (4 float32 each).
+    """
+    stamp_at = layout.header(frame_id)
+    layout.string(ns)
+    layout.i32(marker_id)
+    layout.i32(marker_type)
+    layout.i32(0)  # action ADD
+    pose_at = layout.float64s(7)
+    scale_at = layout.float64s(3)
+    color_at = layout.float32s(4)
+    layout.i32(0)  # lifetime.sec: 0 = forever
+    layout.u32(0)  # lifetime.nanosec
+    layout.u8(0)  # frame_locked
+    layout.u32(n_points)
+    points_at = layout.float64s(3 * n_points)
+    layout.u32(n_points)
+    colors_at = layout.float32s(4 * n_points)
+    layout.string("")  # texture_resource
+    layout.header("")  # texture (sensor_msgs/CompressedImage): header, format, data
+    layout.string("")
+    layout.u32(0)
+    layout.u32(0)  # uv_coordinates
+    layout.string("")  # text
+    layout.string("")  # mesh_resource
+    layout.string("")  # mesh_file: filename, data
+    layout.u32(0)
+    layout.u8(0)  # mesh_use_embedded_materials
+    return stamp_at, pose_at, scale_at, color_at, points_at, colors_at
+
+
+def marker_array(frame_id: str, ns: str, markers: list[tuple[int, int]]) -> Serialized:
+    """visualization_msgs/MarkerArray of ``(type, number of points)`` markers with ids 0, 1, ...
+
+    Fields per marker k: ``pose{k}`` (7,), ``scale{k}`` (3,), ``color{k}`` (4,) float32,
+    ``points{k}`` (n, 3), ``colors{k}`` (n, 4) float32.
+    """
+    layout = _Layout()
+    layout.u32(len(markers))
+    stamps, fields = [], {}
+    for k, (marker_type, n_points) in enumerate(markers):
+        stamp_at, pose, scale, color, points, colors = _marker(layout, frame_id, ns, k, marker_type, n_points)
+        stamps.append(stamp_at)
+        fields.update({f"pose{k}": (pose, (7,)), f"scale{k}": (scale, (3,)), f"color{k}": (color, (4,), "<f4"),
+                       f"points{k}": (points, (n_points, 3)), f"colors{k}": (colors, (n_points, 4), "<f4")})
+    return Serialized(layout, tuple(stamps), fields)

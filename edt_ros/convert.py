@@ -10,6 +10,7 @@ as rclpy objects: they define the content the serialized form must match
 - ``edt_tether``: origin at the tether attachment point P_A, axes parallel to
   ``eci``; the tether cloud is expressed there (float64 fields, so positions
   keep sub-millimetre precision whatever the orbit radius).
+- ``body_a``, ``body_b``, ``edt_cm`` and the markers: see :mod:`edt_ros.scene`.
 """
 
 from __future__ import annotations
@@ -28,10 +29,8 @@ from std_msgs.msg import Header
 from edt_dynamics import state as S
 from edt_dynamics.diagnostics import Sampler
 
-from . import cdr
-
-FRAME_ECI = "eci"
-FRAME_TETHER = "edt_tether"
+from . import cdr, scene
+from .scene import FRAME_ECI, FRAME_TETHER
 
 #: Per-point fields of ``~/tether/points`` (all FLOAT64).
 CLOUD_FIELDS = ("x", "y", "z", "s", "u", "v", "w", "tension", "strain")
@@ -128,24 +127,39 @@ class SampleMessages:
     The same bytes as ``serialize_message`` of :func:`clock`, :func:`pose`,
     :func:`tether_cloud` and :func:`named` with the same arguments, but built
     in place (see :mod:`edt_ros.cdr`): what changes between samples is written
-    into fixed buffers, the rest is written once here.
+    into fixed buffers, the rest is written once here. ``/tf`` and
+    ``~/markers`` (content: :mod:`edt_ros.scene`) are built the same way.
+
+    Parameters
+    ----------
+    model
+        The run's :class:`edt_dynamics.model.EDTModel`.
+    s_points
+        Arc lengths of the tether sample points (m).
+    tension_max
+        Tension (N) drawn red in the tether marker (:func:`edt_ros.scene.tension_colours`).
 
     Attributes
     ----------
     keys : tuple of str
-        The messages in the order :meth:`serialize` returns them: ``clock``,
-        ``pose_a``, ``pose_b``, ``cloud``, then the keys of :data:`JOINT_NAMES`.
+        The messages in the order :meth:`serialize` returns them:
+        :data:`edt_ros.topics.SAMPLE_KEYS`.
     """
 
-    def __init__(self, model, s_points: np.ndarray):
+    def __init__(self, model, s_points: np.ndarray, tension_max: float = 10.0):
         self._sampler = Sampler(model, s_points)
         self._tether, self._q, self._q_dot = model.tether, model.layout.q, model.layout.q_dot
+        self._geometry = scene.Geometry(model.config, self._sampler.s)
+        self.tension_max = tension_max
+        n = self._sampler.s.size
         self._messages = {
             "clock": cdr.clock(),
             "pose_a": cdr.pose_stamped(FRAME_ECI),
             "pose_b": cdr.pose_stamped(FRAME_ECI),
-            "cloud": cdr.point_cloud(FRAME_TETHER, CLOUD_FIELDS, self._sampler.s.size),
+            "cloud": cdr.point_cloud(FRAME_TETHER, CLOUD_FIELDS, n),
             **{key: cdr.joint_state("", names) for key, names in JOINT_NAMES.items()},
+            "markers": cdr.marker_array(FRAME_ECI, "edt", [(cdr.LINE_STRIP, n), (cdr.CUBE, 0), (cdr.CUBE, 0)]),
+            "tf": cdr.tf_message(list(scene.TRANSFORMS)),
         }
         self.keys = tuple(self._messages)
         self._fields = {key: msg.fields for key, msg in self._messages.items()}
@@ -154,6 +168,19 @@ class SampleMessages:
             self._fields[key]["effort"][:] = math.nan
         self._points = self._fields["cloud"]["points"]
         self._points[:, CLOUD_FIELDS.index("s")] = self._sampler.s  # fixed points: written once
+        self._init_markers(model.L)
+
+    def _init_markers(self, length: float) -> None:
+        """The parts of the markers that do not move: orientation of the line, sizes, body colours."""
+        m = self._fields["markers"]
+        m["pose0"][3:] = (0.0, 0.0, 0.0, 1.0)  # the line strip's points are in eci axes, from P_A
+        m["scale0"][0] = length / 400.0  # line width: visible when the whole tether is in view
+        m["color0"][:] = (1.0, 1.0, 1.0, 1.0)  # unused by viewers when per-point colours are given
+        m["colors0"][:, 1] = 0.2  # green and alpha of the tension scale (scene.tension_colours)
+        m["colors0"][:, 3] = 1.0
+        for k, (box, colour) in enumerate(zip(self._geometry.boxes, scene.BODY_COLOURS, strict=True), start=1):
+            m[f"scale{k}"][:] = box
+            m[f"color{k}"][:] = colour
 
     def serialize(self, t: float, y: np.ndarray, applied: float, commanded: float) -> list[bytes]:
         """CDR bytes of every message (in :attr:`keys` order) at time ``t`` (s), for state ``y`` and the currents (A)."""
@@ -172,8 +199,27 @@ class SampleMessages:
         f["current"]["position"][:] = (applied, commanded)
         f["tip"]["position"][0] = self._tether.tip_displacement(y[self._q])  # w(L) = tip . q (AMM: all w modes)
         f["tip"]["velocity"][0] = self._tether.tip_displacement(y[self._q_dot])
+        self._fill_scene(sample, y)
         sec, nanosec = stamp_parts(t)
         return [msg.to_bytes(sec, nanosec) for msg in self._messages.values()]
+
+    def _fill_scene(self, sample, y: np.ndarray) -> None:
+        """Markers and transforms of ``sample`` (see :mod:`edt_ros.scene`)."""
+        g, m, tf = self._geometry, self._fields["markers"], self._fields["tf"]
+        P_A = g.attachment_point(sample.r_A_N, sample.quat_A)
+        m["pose0"][0:3] = P_A
+        m["points0"][:] = sample.points_rel_N.T
+        scene.tension_colours(sample.tension, self.tension_max, m["colors0"])
+        _set_pose(m["pose1"], sample.r_A_N, sample.quat_A)
+        _set_pose(m["pose2"], sample.r_B_N, sample.quat_B)
+        _set_pose(tf["transform0"], sample.r_A_N, sample.quat_A)
+        _set_pose(tf["transform1"], sample.r_B_N, sample.quat_B)
+        _set_pose(tf["transform2"], P_A, _IDENTITY)
+        _set_pose(tf["transform3"], g.centre_of_mass(sample.r_A_N, sample.r_B_N, P_A, sample.points_rel_N),
+                  scene.orbital_frame_quat(y[S.ORBIT]))
+
+
+_IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
 
 
 def _set_pose(pose: np.ndarray, r_N: np.ndarray, quat: np.ndarray) -> None:

@@ -15,17 +15,12 @@ from pathlib import Path
 
 import numpy as np
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rclpy.serialization import serialize_message
-from rosgraph_msgs.msg import Clock as ClockMsg
-from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64
 from std_srvs.srv import SetBool, Trigger
 
@@ -40,11 +35,9 @@ from . import __version__
 from . import convert as C
 from .params import NODE_SECTION, RUNTIME_CHANGEABLE, NodeParameters, declarations, split, usage, wants_help
 from .runtime import spin_until_stopped
+from .topics import BY_KEY, TOPICS, message_class, qos_profile, qos_yaml
 
 NODE_NAME = "edt_sim"
-RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-# Reliable /clock matches both reliable and best-effort subscribers (rclcpp ClockQoS is best effort).
-CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 
 
 class EDTSimNode(Node):
@@ -97,22 +90,18 @@ class EDTSimNode(Node):
 
     # ---------------------------------------------------------------- set-up
     def _make_io(self) -> None:
-        self.pub = {
-            "clock": self.create_publisher(ClockMsg, "/clock", CLOCK_QOS),
-            "pose_a": self.create_publisher(PoseStamped, "~/body_a/pose", RELIABLE),
-            "pose_b": self.create_publisher(PoseStamped, "~/body_b/pose", RELIABLE),
-            "cloud": self.create_publisher(PointCloud2, "~/tether/points", qos_profile_sensor_data),
-            "libration": self.create_publisher(JointState, "~/libration", RELIABLE),
-            "orbit": self.create_publisher(JointState, "~/orbit", RELIABLE),
-            "current": self.create_publisher(JointState, "~/current", RELIABLE),
-            "tip": self.create_publisher(JointState, "~/tether/tip", RELIABLE),
-            "diagnostics": self.create_publisher(DiagnosticArray, "/diagnostics", RELIABLE),
-        }
-        # per sample: the publishers and log topics of the serialized messages, in their order
-        self._sample_pubs = [self.pub[key] for key in self._outputs.keys]
-        self._sample_topics = [pub.topic_name for pub in self._sample_pubs]
-        self.cmd_topic = self.resolve_topic_name("~/current_cmd")
-        self.create_subscription(Float64, "~/current_cmd", self._on_command, RELIABLE)
+        """Publishers of every output topic (edt_ros.topics) whose message package is installed, the inputs."""
+        self.topic = {t.key: self.resolve_topic_name(t.name) for t in TOPICS}
+        self.pub = {}
+        for t in TOPICS:
+            msg_type = message_class(t.type_name)
+            if t.key != "command" and msg_type is not None:  # no tf2_msgs from PyPI: /tf goes to the log only
+                self.pub[t.key] = self.create_publisher(msg_type, t.name, qos_profile(t.qos))
+        # per sample: the publisher (None: log only) and log topic of each serialized message, in their order
+        self._sample_out = [(self.pub.get(key), self.topic[key]) for key in self._outputs.keys]
+        self._sample_topics = [topic for _, topic in self._sample_out]
+        self.cmd_topic = self.topic["command"]
+        self.create_subscription(Float64, BY_KEY["command"].name, self._on_command, qos_profile(BY_KEY["command"].qos))
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_service(SetBool, "~/pause", self._on_pause)
 
@@ -123,7 +112,7 @@ class EDTSimNode(Node):
             self.sim = Simulation(self.config, forcing=ManufacturedForcing(solution), y0=solution.initial_state)
         else:
             self.sim = Simulation(self.config)
-        self._outputs = C.SampleMessages(self.sim.model, self._s_points)
+        self._outputs = C.SampleMessages(self.sim.model, self._s_points, self.settings.marker_tension_max)
 
     def _cloud_points(self) -> np.ndarray:
         d = self.config.discretization
@@ -149,9 +138,8 @@ class EDTSimNode(Node):
     def _add_log_channels(self) -> None:
         if self.log is None:
             return
-        for pub in self.pub.values():
-            self.log.add_channel(pub.topic_name, pub.msg_type)
-        self.log.add_channel(self.cmd_topic, Float64)
+        for t in TOPICS:
+            self.log.add_channel(self.topic[t.key], t.type_name, qos_yaml(t.qos))
 
     log_path = ""
 
@@ -249,8 +237,9 @@ class EDTSimNode(Node):
 
     def _publish(self, t: float) -> None:
         messages = self._outputs.serialize(t, self.sim.y, self.sim.current, self.commanded)
-        for pub, data in zip(self._sample_pubs, messages, strict=True):
-            pub.publish(data)  # serialized once, for the wire and for the log
+        for (pub, _), data in zip(self._sample_out, messages, strict=True):
+            if pub is not None:
+                pub.publish(data)  # serialized once, for the wire and for the log
         if self.log is not None:
             self.log.write_serialized_many(zip(self._sample_topics, messages, strict=True), C.time_ns(t))
         # diagnostics at about 1 Hz of wall time (the ROS convention), and at the end of a run

@@ -45,6 +45,10 @@ class NodeParameters(Validated):
     )
     log: bool = param(True, doc="Write an MCAP log of every topic published and every command received")
     log_path: str = param("", doc="MCAP file; empty = results/edt_sim_<UTC time>.mcap. Never overwritten")
+    marker_tension_max: float = param(
+        10.0, gt=0.0, le=1e7, units="N",
+        doc="Tension drawn red in the tether marker (~/markers: blue at 0 N, linear, grey where slack)",
+    )
     progress_every: float = param(0.1, ge=0.0, le=1.0, doc="Log progress every this fraction of the duration; 0 = off")
     mms: str = param(
         "none", choices=("none", "fem", "amm"),

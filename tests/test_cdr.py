@@ -207,7 +207,90 @@ def test_sample_messages_are_the_convert_messages_of_the_sample(tether_points, d
     }
     for _ in range(2):  # refilling the same buffers gives the same bytes
         got = dict(zip(messages.keys, messages.serialize(t, y, 1.5, -0.5), strict=True))
-        assert got.keys() == expected.keys()
+        assert got.keys() == expected.keys() | {"markers", "tf"}  # those two: test_scene_messages
         for key, msg in expected.items():
             check_serialized(got[key], msg)
     assert np.any(sample.tension > 0) and np.all(sample.strain != 0)  # a state with something to compare
+
+
+def _rosbags():
+    from rosbags.typesys import Stores, get_typestore
+
+    return get_typestore(Stores.ROS2_JAZZY)
+
+
+def test_scene_messages_against_rosbags_and_the_core():
+    """/tf and ~/markers: rosbags decodes them and re-serializes the same bytes; content from the core's snapshot.
+
+    P_A, the tether points and the body poses come from ``edt_dynamics.diagnostics.snapshot``
+    (not from the sampler the node uses); the centre of mass from the model's own
+    quadrature of the tether; the orbital frame's axes from the centre of mass's
+    direction and the orbit normal r x v.
+    """
+    from edt_dynamics.diagnostics import snapshot
+    from edt_dynamics.parameters import SimulationConfig
+    from edt_dynamics.simulation import Simulation
+    from edt_ros import convert as C
+    from edt_ros import scene
+
+    sim = Simulation(SimulationConfig().replace(discretization={"num_elements": 8}))
+    y = sim.advance(120.0)
+    s = np.linspace(0.0, sim.model.L, 9)
+    messages = C.SampleMessages(sim.model, s, tension_max=4.0)
+    got = dict(zip(messages.keys, messages.serialize(120.5, y, 0.0, 0.0), strict=True))
+    store = _rosbags()
+    tf = store.deserialize_cdr(got["tf"], "tf2_msgs/msg/TFMessage")
+    markers = store.deserialize_cdr(got["markers"], "visualization_msgs/msg/MarkerArray")
+    assert bytes(store.serialize_cdr(tf, "tf2_msgs/msg/TFMessage")) == got["tf"]
+    assert bytes(store.serialize_cdr(markers, "visualization_msgs/msg/MarkerArray")) == got["markers"]
+
+    snap = snapshot(sim.model, y, s)
+    def vec(v):
+        return np.array([v.x, v.y, v.z])
+
+    frames = {t.child_frame_id: t for t in tf.transforms}
+    assert [t.header.frame_id for t in tf.transforms] == ["eci"] * 4
+    assert {(t.header.stamp.sec, t.header.stamp.nanosec) for t in tf.transforms} == {(120, 500_000_000)}
+    np.testing.assert_allclose(vec(frames["body_a"].transform.translation), snap.r_A_N, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(vec(frames["body_b"].transform.translation), snap.r_B_N, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(vec(frames["edt_tether"].transform.translation), snap.P_A_N, rtol=0, atol=1e-6)
+
+    # centre of mass by the model's quadrature (Gauss points of every element), not the trapezoid over s
+    cfg, model = sim.config, sim.model
+    quad = snapshot(model, y, model.tether.s)
+    m_t = model.rho * float(np.sum(model.tether.weights))
+    cm = (cfg.body_a.mass * quad.r_A_N + cfg.body_b.mass * quad.r_B_N
+          + model.rho * quad.R_T_N @ model.tether.weights) / (cfg.body_a.mass + cfg.body_b.mass + m_t)
+    # a display frame: the trapezoid over 9 points of a bowed 20 km tether is 0.12 m off here
+    np.testing.assert_allclose(vec(frames["edt_cm"].transform.translation), cm, rtol=0, atol=0.5)
+    q = frames["edt_cm"].transform.rotation
+    x_axis = scene.rotate((q.w, q.x, q.y, q.z), (1.0, 0.0, 0.0))
+    z_axis = scene.rotate((q.w, q.x, q.y, q.z), (0.0, 0.0, 1.0))
+    normal = np.cross(snap.r_A_N, snap.v_A_N)
+    assert np.dot(x_axis, cm / np.linalg.norm(cm)) > 1 - 1e-6  # radial (to the attitude's few µrad)
+    assert np.dot(z_axis, normal / np.linalg.norm(normal)) > 1 - 1e-6
+
+    line, box_a, box_b = markers.markers
+    assert (line.type, box_a.type, box_b.type) == (4, 1, 1) and [m.id for m in markers.markers] == [0, 1, 2]
+    pose = vec(line.pose.position)
+    points = np.array([pose + vec(p) for p in line.points])
+    np.testing.assert_allclose(points, snap.R_T_N.T, rtol=0, atol=1e-6)  # float64 at orbital radius
+    np.testing.assert_allclose(vec(box_a.pose.position), snap.r_A_N, rtol=0, atol=1e-6)
+    expected_red = np.clip(snap.tension / 4.0, 0, 1)
+    np.testing.assert_allclose([c.r for c in line.colors], np.where(snap.tension > 0, expected_red, 0.5), atol=1e-6)
+    np.testing.assert_allclose([c.b for c in line.colors], np.where(snap.tension > 0, 1 - expected_red, 0.5),
+                               atol=1e-6)
+    # the box with the body's mass and inertias: I1 = m (b^2 + c^2) / 12
+    a, b, c = vec(box_a.scale)
+    m = cfg.body_a.mass
+    np.testing.assert_allclose([m * (b * b + c * c) / 12, m * (a * a + c * c) / 12, m * (a * a + b * b) / 12],
+                               cfg.body_a.inertia, rtol=1e-12)
+
+
+def test_tension_colours_grey_where_slack():
+    from edt_ros import scene
+
+    out = np.zeros((4, 4), np.float32)
+    out[:, 1], out[:, 3] = 0.2, 1.0
+    scene.tension_colours(np.array([-1.0, 0.0, 5.0, 20.0]), 10.0, out)
+    np.testing.assert_allclose(out, [[0.5, 0.5, 0.5, 1], [0.5, 0.5, 0.5, 1], [0.5, 0.2, 0.5, 1], [1, 0.2, 0, 1]])

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import array
 import os
+import re
 import select
 import signal
 import subprocess
@@ -34,11 +35,11 @@ from mcap.reader import NonSeekingReader, make_reader  # noqa: E402
 from edt_ros.mcap_log import (  # noqa: E402
     DEFINITION_SEPARATOR,
     McapLog,
-    msg_dependencies,
     read_log,
     recover,
     ros2msg_definition,
 )
+from edt_ros.topics import TOPICS  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 CLOUD_FIELDS = ("x", "y", "z", "tension")
@@ -86,11 +87,6 @@ def sections(definition: str) -> list[tuple[str, str]]:
         assert head.startswith("MSG: "), head
         out.append((head[len("MSG: "):], body))
     return out
-
-
-def share_msg(type_name: str) -> str:
-    pkg, _, name = type_name.split("/")
-    return (Path(sys.prefix) / "share" / pkg / "msg" / f"{name}.msg").read_text(encoding="utf-8")
 
 
 def sample_messages():
@@ -160,64 +156,86 @@ def check_same(original, decoded) -> None:
         assert original == decoded, (original, decoded)
 
 
-# --- message definitions (pure) ---
+# --- message definitions: rosbag2's rules, checked by a parser written here ---
 
-def test_msg_dependencies_handles_msg_syntax():
-    text = textwrap.dedent("""\
-        # comment with a Type word and pkg/Fake inside
-        uint8 LEVEL_OK=0        # constant
-        string NAME="a # not a comment"
-        std_msgs/Header header
-        PointField[] fields     # same package
-        geometry_msgs/msg/Point[3] corners
-        Other[<=4] bounded
-        string<=10 label
-        string<=5[<=3] labels
-        int32[] values
-        float64 gain 1.5        # default value
-          wstring   spaced
-    """)
-    assert msg_dependencies(text, "sensor_msgs") == {
-        "std_msgs/msg/Header", "sensor_msgs/msg/PointField", "geometry_msgs/msg/Point", "sensor_msgs/msg/Other"}
-    with pytest.raises(ValueError, match="line 1 .*'int32\\[x\\]'"):
-        msg_dependencies("int32[x] bad", "p")
+_PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32", "uint32",
+               "int64", "uint64", "string", "wstring"}
 
 
-def test_ros2msg_definition_concatenates_like_rosbag2():
-    files = {  # a diamond: B and C both use D; D must appear once, after the first user in sorted order
-        "p/msg/A": "p/C c\nB b\n",
-        "p/msg/B": "D d\nfloat64 x\n",
-        "p/msg/C": "q/D d\n",
-        "p/msg/D": "int8 v",
-        "q/msg/D": "# q's own D\nint8 w\n",
-    }
-    text = ros2msg_definition("p/A", read_msg=files.__getitem__)
-    sep = "=" * 80
-    assert text == (
-        "p/C c\nB b\n"
-        f"\n{sep}\nMSG: p/msg/B\nD d\nfloat64 x\n"
-        f"\n{sep}\nMSG: p/msg/D\nint8 v"
-        f"\n{sep}\nMSG: p/msg/C\nq/D d\n"
-        f"\n{sep}\nMSG: q/msg/D\n# q's own D\nint8 w\n"
-    )
+def field_types(body: str, package: str) -> set[str]:
+    """Message types (``pkg/Type``) the fields of one definition block use; constants and comments skipped."""
+    used = set()
+    for line in body.splitlines():
+        line = line.split("#", 1)[0].strip()
+        if not line:
+            continue
+        type_token, rest = line.split(maxsplit=1)
+        if "=" in rest.split()[0] or rest.lstrip().startswith("="):  # a constant: NAME=value
+            continue
+        base = re.sub(r"(<=\d+)?(\[(<=)?\d*\])?$", "", type_token)
+        base = re.sub(r"<=\d+$", "", base)
+        if base in _PRIMITIVES:
+            continue
+        parts = base.split("/")
+        used.add(base if len(parts) == 2 else f"{package}/{base}")
+    return used
 
 
-@pytest.mark.ros
-@pytest.mark.parametrize(("type_name", "expected"), [
-    ("sensor_msgs/msg/PointCloud2", ["sensor_msgs/msg/PointField", "std_msgs/msg/Header", "builtin_interfaces/msg/Time"]),
-    ("geometry_msgs/msg/PoseStamped", ["geometry_msgs/msg/Pose", "geometry_msgs/msg/Point",
-                                       "geometry_msgs/msg/Quaternion", "std_msgs/msg/Header",
-                                       "builtin_interfaces/msg/Time"]),
-    ("diagnostic_msgs/msg/DiagnosticArray", ["diagnostic_msgs/msg/DiagnosticStatus", "diagnostic_msgs/msg/KeyValue",
-                                             "std_msgs/msg/Header", "builtin_interfaces/msg/Time"]),
-    ("std_msgs/msg/Float64MultiArray", ["std_msgs/msg/MultiArrayLayout", "std_msgs/msg/MultiArrayDimension"]),
-    ("std_msgs/msg/Float64", []),
-])
-def test_ros2msg_definition_of_installed_types(rclpy_module, type_name, expected):
-    parts = sections(ros2msg_definition(type_name))
-    assert [name for name, _ in parts] == ["", *expected]
-    for name, body in parts:  # every definition verbatim from its .msg file, comments included
-        assert body == share_msg(name or type_name)
+def check_rosbag2_rules(type_name: str, text: str) -> None:
+    """rosbag2's ros2msg concatenation: one ``MSG: pkg/Type`` block per dependency, each exactly once, none extra.
+
+    rosbag2 (``LocalMessageDefinitionSource``) and Foxglove's ``@foxglove/rosmsg``
+    accept ``MSG: pkg/Type`` headers; ``MSG: pkg/msg/Type`` is rejected by Foxglove.
+    """
+    parts = text.split(f"\n{DEFINITION_SEPARATOR}\n")
+    blocks = {}
+    for part in parts[1:]:
+        head, _, body = part.partition("\n")
+        assert re.fullmatch(r"MSG: [A-Za-z][A-Za-z0-9_]*/[A-Za-z][A-Za-z0-9_]*", head), (type_name, head)
+        name = head[len("MSG: "):]
+        assert name not in blocks, f"{type_name}: {name} appears twice"
+        blocks[name] = body
+    package = type_name.split("/")[0]
+    needed, todo = set(), [(package, parts[0])]
+    while todo:
+        pkg, body = todo.pop()
+        for dep in field_types(body, pkg) - needed:
+            assert dep in blocks, f"{type_name}: no MSG block for {dep}"
+            needed.add(dep)
+            todo.append((dep.split("/")[0], blocks[dep]))
+    assert set(blocks) == needed, f"{type_name}: blocks for unused types {set(blocks) - needed}"
+
+
+def test_rule_checker_can_fail():
+    sep = DEFINITION_SEPARATOR
+    good = f"std_msgs/Header header\n{sep}\nMSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\n" \
+           f"{sep}\nMSG: builtin_interfaces/Time\nint32 sec\n"
+    check_rosbag2_rules("p/msg/A", good)
+    for bad in (good.replace("MSG: std_msgs/Header", "MSG: std_msgs/msg/Header"),  # what broke Foxglove
+                good + f"{sep}\nMSG: builtin_interfaces/Time\nint32 sec\n",  # twice
+                good.split(f"\n{sep}\nMSG: builtin_interfaces")[0],  # missing
+                good + f"{sep}\nMSG: p/Unused\nint8 x\n"):  # extra
+        with pytest.raises(AssertionError):
+            check_rosbag2_rules("p/msg/A", bad)
+
+
+@pytest.mark.parametrize("type_name", [t.type_name for t in TOPICS])
+def test_every_logged_definition_follows_rosbag2_rules(type_name):
+    check_rosbag2_rules(type_name, ros2msg_definition(type_name))
+
+
+def test_definitions_name_every_field_of_the_installed_msg_files():
+    """The typestore's definitions have the fields of the .msg files the ROS wheels install (comments aside)."""
+    for type_name in {t.type_name for t in TOPICS}:
+        pkg, _, name = type_name.split("/")
+        path = Path(sys.prefix) / "share" / pkg / "msg" / f"{name}.msg"
+        if not path.exists():  # tf2_msgs: no wheel here
+            continue
+        ours = [line.split("#")[0].split()[:2] for line in ros2msg_definition(type_name).split("\n" + "=" * 80)[0]
+                .splitlines() if line.split("#")[0].strip()]
+        theirs = [line.split("#")[0].split()[:2] for line in path.read_text().splitlines() if line.split("#")[0].strip()]
+        strip = [[t.replace(f"{pkg}/", "") if "/" in t else t, n.split("=")[0]] for t, n in theirs]
+        assert [[t.replace(f"{pkg}/", ""), n.split("=")[0]] for t, n in ours] == strip, type_name
 
 
 # --- round trip through three independent readers ---
@@ -291,85 +309,26 @@ def test_round_trip_three_readers_layout_and_metadata(rclpy_module, tmp_path):
 
 
 
-def _write_script(writer) -> None:
-    """Every writer call the logs make: metadata around chunks, late schemas and channels, times out of order."""
-    writer.start(profile="ros2", library="test")
-    writer.add_metadata("run", {"a": "1"})
-    s1 = writer.register_schema("p/msg/A", "ros2msg", b"float64 x")
-    a = writer.register_channel("/a", "cdr", s1, {"topic_type_hash": "RIHS01_00"})
-    b = writer.register_channel("/b", "cdr", s1)
-    for k in range(40):
-        writer.add_message(a if k % 3 else b, (k * 7919) % 50 * 1000 + 5, bytes([k % 256]) * (k * 13 % 97), k, k + 1)
-        if k == 17:
-            writer.flush()
-            writer.add_metadata("mid", {"k": str(k)})
-    s2 = writer.register_schema("p/msg/B", "ros2msg", b"int8 y")
-    c = writer.register_channel("/c", "cdr", s2)
-    writer.add_message(c, 3, b"late", 3, 1)
-    writer.add_attachment(1, 2, "notes.txt", "text/plain", b"hello")
-    writer.register_channel("/unused", "cdr", s2)
-    writer.finish()
-
-
-def test_chunked_writer_writes_the_bytes_of_mcaps_writer():
-    """Without compression (the one thing chosen differently) the lean writer and mcap's Writer agree byte for byte."""
-    import io
-
-    from mcap.writer import CompressionType, Writer
-
-    from edt_ros.mcap_writer import ChunkedWriter
-
-    class Sink(io.BytesIO):
-        pass  # not a RawIOBase: mcap's Writer would wrap one in a BufferedWriter
-
-    for chunk_size in (1 << 20, 300):  # one chunk per flush; chunks finished by size
-        ours, theirs = Sink(), Sink()
-        _write_script(ChunkedWriter(ours, chunk_size, "none"))
-        _write_script(Writer(theirs, chunk_size=chunk_size, compression=CompressionType.NONE))
-        assert ours.getvalue() == theirs.getvalue(), chunk_size
-        with io.BytesIO(ours.getvalue()) as f:
-            summary = make_reader(f).get_summary()
-        assert len(summary.chunk_indexes) > (2 if chunk_size == 300 else 1)
-
-
-def test_chunked_writer_zstd_and_lz4_chunks_hold_the_same_records():
-    import io
-
-    from mcap.stream_reader import StreamReader
-
-    from edt_ros.mcap_writer import ChunkedWriter
-
-    def records(compression):
-        sink = io.BytesIO()
-        _write_script(ChunkedWriter(sink, 300, compression))
-        sink.seek(0)
-        content = ("Schema", "Channel", "Message", "Metadata", "Attachment", "Statistics")  # offsets differ
-        return [r for r in StreamReader(sink, validate_crcs=True).records if type(r).__name__ in content]
-
-    plain = records("none")
-    assert records("zstd") == plain and records("lz4") == plain
-    assert sum(type(r).__name__ == "Message" for r in plain) == 41
-
 @pytest.mark.ros
 def test_channels_schemas_and_qos(rclpy_module, tmp_path):
-    from rclpy.qos import QoSProfile, qos_profile_sensor_data
     from rosbags.highlevel import AnyReader
     from sensor_msgs.msg import PointCloud2
     from std_msgs.msg import Float64
 
-    from edt_ros.mcap_log import qos_profiles_yaml
+    from edt_ros.topics import Qos, qos_yaml
 
     path = tmp_path / "run.mcap"
     with McapLog(path) as log:
-        qos = qos_profiles_yaml([qos_profile_sensor_data])
-        a = log.add_channel("/a", Float64, qos)
-        assert log.add_channel("/a", Float64) == a
-        b = log.add_channel("/b", Float64, qos_profiles_yaml([QoSProfile(depth=10)]))
+        a = log.add_channel("/a", Float64, qos_yaml(Qos("best_effort", 5)))
+        assert log.add_channel("/a", "std_msgs/msg/Float64") == a
+        b = log.add_channel("/b", Float64, qos_yaml(Qos()))
         assert b != a
         with pytest.raises(ValueError, match="'/a' is already logged as std_msgs/msg/Float64, not sensor_msgs"):
             log.add_channel("/a", PointCloud2)
         with pytest.raises(TypeError, match="rosidl message class"):
             log.add_channel("/c", float)
+        with pytest.raises(ValueError, match="unknown message type 'p/msg/Nope'"):
+            log.add_channel("/c", "p/msg/Nope")
         log.write("/a", Float64(data=1.0), 5)
         log.write("/b", Float64(data=2.0), 6)
         assert log.message_counts == {"/a": 1, "/b": 1}
@@ -427,17 +386,16 @@ def test_write_serialized_many_is_write_serialized_for_each(rclpy_module, tmp_pa
 
 @pytest.mark.ros
 def test_lz4_or_none_when_zstd_is_missing(rclpy_module, tmp_path, monkeypatch, caplog):
+    import mcap.writer
     from std_msgs.msg import Float64
 
-    from edt_ros import mcap_writer
-
-    monkeypatch.setattr(mcap_writer, "zstandard", None)
+    monkeypatch.setattr(mcap.writer, "zstandard", None)
     with McapLog(tmp_path / "lz4.mcap") as log:
         log.add_channel("/a", Float64)
         log.write("/a", Float64(data=3.0), 1)
     assert log.compression == "lz4"
     assert "zstd compression is not available" in caplog.text
-    monkeypatch.setattr(mcap_writer, "lz4_frame", None)
+    monkeypatch.setattr(mcap.writer, "lz4", None)
     with McapLog(tmp_path / "none.mcap") as log:
         log.add_channel("/a", Float64)
         log.write("/a", Float64(data=3.0), 1)

@@ -15,7 +15,8 @@ pytestmark = pytest.mark.ros
 
 BIN = Path(sys.executable).parent
 TOPICS = {"/clock", "/edt_sim/body_a/pose", "/edt_sim/body_b/pose", "/edt_sim/tether/points", "/edt_sim/libration",
-          "/edt_sim/orbit", "/edt_sim/current", "/edt_sim/tether/tip", "/diagnostics", "/edt_sim/current_cmd"}
+          "/edt_sim/orbit", "/edt_sim/current", "/edt_sim/tether/tip", "/diagnostics", "/edt_sim/current_cmd",
+          "/edt_sim/markers", "/tf"}
 
 
 def env(tmp_path):

@@ -1,0 +1,141 @@
+"""What a 3-D viewer draws: frames, body boxes, the tension colour scale (numpy only, no ROS).
+
+Frames (all published on ``/tf`` as children of ``eci``)
+
+- ``body_a``, ``body_b``: mass centre and principal axes of each end body.
+- ``edt_tether``: origin at the attachment point P_A, axes parallel to ``eci``
+  (the frame of ``~/tether/points``).
+- ``edt_cm``: the display frame. Origin at the centre of mass of the two
+  bodies and the tether; axes of the local orbital frame of the orbit in the
+  state (x radial, y along-track in the orbit plane, z orbit normal). Set it as
+  the viewer's fixed frame: the system is then at the origin, the tether hangs
+  along x, and float32 rendering keeps millimetres instead of the ~0.5 m it
+  keeps 6,700 km from the origin of ``eci``.
+
+Markers (``~/markers``, frame ``eci``, float64 positions)
+
+- id 0, line strip: the tether through its sample points, each point coloured
+  by its tension with :func:`tension_colours` (blue 0 N -> red at
+  ``tension_max``; grey where slack, tension <= 0).
+- ids 1, 2, boxes: bodies A and B with their attitude, sized as the uniform box
+  with the body's mass and principal inertias (:func:`equivalent_box`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+FRAME_ECI = "eci"
+FRAME_TETHER = "edt_tether"
+FRAME_BODY_A = "body_a"
+FRAME_BODY_B = "body_b"
+FRAME_CM = "edt_cm"
+
+#: (parent, child) of each transform in ``/tf``, in message order.
+TRANSFORMS = ((FRAME_ECI, FRAME_BODY_A), (FRAME_ECI, FRAME_BODY_B), (FRAME_ECI, FRAME_TETHER), (FRAME_ECI, FRAME_CM))
+
+#: Colour (r, g, b, a) of slack tether points.
+SLACK = (0.5, 0.5, 0.5, 1.0)
+BODY_COLOURS = ((0.8, 0.8, 0.85, 1.0), (0.95, 0.75, 0.2, 1.0))
+
+
+def equivalent_box(mass: float, inertia: tuple[float, float, float]) -> np.ndarray:
+    """Edges (m) of the uniform box with this mass (kg) and principal inertias (kg m^2).
+
+    From I1 = m (b^2 + c^2) / 12 etc.: a^2 = 6 (I2 + I3 - I1) / m. The triangle
+    inequality the core checks keeps every edge real (a degenerate edge is 0).
+    """
+    i1, i2, i3 = inertia
+    squares = 6.0 / mass * np.array([i2 + i3 - i1, i1 + i3 - i2, i1 + i2 - i3])
+    return np.sqrt(np.maximum(squares, 0.0))
+
+
+def tension_colours(tension: np.ndarray, tension_max: float, out: np.ndarray) -> None:
+    """RGBA (float32, into ``out`` of shape (n, 4)) of each tension (N): blue at 0, red at ``tension_max``.
+
+    Linear in between, clipped above; slack points (tension <= 0) are grey.
+    Green and alpha are not written here: set them once (0.2 and 1).
+    """
+    red = out[:, 0]
+    np.clip(tension * (1.0 / tension_max), 0.0, 1.0, out=red, casting="unsafe")
+    np.subtract(1.0, red, out=out[:, 2])
+    slack = tension <= 0.0
+    if slack.any():  # rare: skip the masked write in the usual taut case
+        out[slack, 0:3] = SLACK[:3]
+        out[~slack, 1] = 0.2
+
+
+# Quaternions below are scalar-first tuples of floats: for 4-vectors plain float
+# arithmetic is several times faster than numpy (np.cross alone costs ~10 µs).
+
+def _quat_axis(axis: int, angle: float) -> tuple[float, float, float, float]:
+    """Scalar-first quaternion of a rotation by ``angle`` (rad) about coordinate axis ``axis``."""
+    q = [math.cos(angle / 2), 0.0, 0.0, 0.0]
+    q[1 + axis] = math.sin(angle / 2)
+    return tuple(q)
+
+
+def quat_multiply(p, q) -> tuple[float, float, float, float]:
+    """Hamilton product of scalar-first quaternions (rotation q, then p)."""
+    w1, x1, y1, z1 = p
+    w2, x2, y2, z2 = q
+    return (w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2)
+
+
+def rotate(q, v) -> tuple[float, float, float]:
+    """``v`` rotated by the unit scalar-first quaternion ``q`` (body components -> frame components)."""
+    w, x, y, z = (float(c) for c in q)
+    vx, vy, vz = (float(c) for c in v)
+    tx, ty, tz = 2.0 * (y * vz - z * vy), 2.0 * (z * vx - x * vz), 2.0 * (x * vy - y * vx)  # t = 2 u x v
+    return (vx + w * tx + (y * tz - z * ty), vy + w * ty + (z * tx - x * tz), vz + w * tz + (x * ty - y * tx))
+
+
+def orbital_frame_quat(elements) -> tuple[float, float, float, float]:
+    """Scalar-first quaternion local orbital frame -> eci for elements (a, e, RAAN, i, omega, nu), angles in rad.
+
+    The 3-1-3 rotation RAAN, inclination, argument of latitude (omega + nu): its
+    axes are radial, along-track and orbit normal.
+    """
+    _, _, raan, inc, argp, nu = (float(c) for c in elements)
+    return quat_multiply(quat_multiply(_quat_axis(2, raan), _quat_axis(0, inc)), _quat_axis(2, argp + nu))
+
+
+class Geometry:
+    """Positions a scene needs from one sample: P_A, the centre of mass, the orbital-frame attitude.
+
+    Parameters
+    ----------
+    config
+        The run's :class:`edt_dynamics.parameters.SimulationConfig`.
+    s
+        Arc lengths of the sample points (m), from 0 to L (the centre of mass
+        weights them with the trapezoidal rule).
+    """
+
+    def __init__(self, config, s: np.ndarray):
+        a, b, t = config.body_a, config.body_b, config.tether
+        m_tether = t.linear_density * t.length
+        self.attachment_A = np.array(a.attachment, dtype=float)
+        w = np.zeros(s.size)
+        if s.size > 1:
+            ds = np.diff(s)
+            w[:-1] += ds / 2
+            w[1:] += ds / 2
+            w *= m_tether / w.sum()
+        else:
+            w[:] = m_tether
+        total = a.mass + b.mass + m_tether
+        self._w_A, self._w_B, self._w_points = a.mass / total, b.mass / total, w / total
+        self.boxes = (equivalent_box(a.mass, a.inertia), equivalent_box(b.mass, b.inertia))
+
+    def attachment_point(self, r_A_N: np.ndarray, quat_A: np.ndarray) -> np.ndarray:
+        """P_A in eci (m)."""
+        return r_A_N + rotate(quat_A, self.attachment_A)  # ndarray + tuple -> ndarray
+
+    def centre_of_mass(self, r_A_N, r_B_N, P_A_N, points_rel_N) -> np.ndarray:
+        """Centre of mass of bodies and tether in eci (m); ``points_rel_N`` (3, n) relative to P_A."""
+        tether = self._w_points.sum() * P_A_N + points_rel_N @ self._w_points
+        return self._w_A * r_A_N + self._w_B * r_B_N + tether
