@@ -142,8 +142,12 @@ def node_overhead(quick: bool) -> None:
 
 
 def library_share(sim, node_wall: float, samples: int) -> None:
-    """What serializing each sample with rclpy/rosbags instead of edt_ros/cdr.py would add to the node's wall time."""
-    from serialization import per_sample_us
+    """The node's hand-written pieces against the libraries, as shares of its wall time (same run, same samples).
+
+    Serializing each sample with rclpy/rosbags instead of edt_ros/cdr.py, and
+    logging it with mcap.writer.Writer instead of edt_ros/mcap_writer.py.
+    """
+    from serialization import log_write_s, per_sample_us
 
     s = np.linspace(0.0, sim.model.L, sim.config.discretization.num_elements + 1)
     cost = per_sample_us(sim.model, s, sim.y)
@@ -152,6 +156,10 @@ def library_share(sim, node_wall: float, samples: int) -> None:
     row("the same by rclpy + rosbags serializers", "10 messages", cost["libraries"] * 1e-6,
         cost["libraries"] / cost["in_place"],
         f"would add {extra:.2f} s = {extra / node_wall:.0%} of the node's wall time")
+    logged = log_write_s(sim.model, s, sim.y, samples)
+    for name, seconds in logged.items():
+        row(f"logging {samples} samples with {name}", "10 messages each", seconds,
+            seconds / logged["ChunkedWriter"], f"{seconds / node_wall:.0%} of the node's wall time")
 
 
 def main() -> int:

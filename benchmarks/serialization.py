@@ -112,3 +112,65 @@ def per_sample_us(model, s_points: np.ndarray, y: np.ndarray, repeat: int = 2000
             runs.append((time.perf_counter() - start) / repeat * 1e6)
         result[name] = sorted(runs)[1]
     return result
+
+
+def log_write_s(model, s_points: np.ndarray, y: np.ndarray, samples: int) -> dict[str, float]:
+    """Seconds to log ``samples`` output samples (10 messages each, zstd chunks, a flush every 300 samples).
+
+    ``ChunkedWriter``: the node's :class:`edt_ros.mcap_log.McapLog`. ``mcap.writer.Writer``:
+    mcap's writer on the same write-through file, one ``add_message`` per message.
+    Median of 3 each.
+    """
+    import os
+    import tempfile
+
+    from mcap.writer import Writer
+
+    from edt_ros import topics
+    from edt_ros.convert import SampleMessages
+    from edt_ros.mcap_log import McapLog, _create_exclusive, _WriteThroughFile, ros2msg_definition, type_hash
+
+    sample = SampleMessages(model, s_points)
+    data = sample.serialize(1.0, y, 0.0, 0.0)
+    names = [topics.resolve(topics.BY_KEY[k].name) for k in sample.keys]
+
+    def ours(path):
+        with McapLog(path) as log:
+            for t in topics.TOPICS:
+                log.add_channel(topics.resolve(t.name), t.type_name, topics.qos_yaml(t.qos))
+            for k in range(samples):
+                log.write_serialized_many(zip(names, data, strict=True), k * 1_000_000_000)
+                if k % 300 == 299:
+                    log.flush()
+
+    def theirs(path):
+        sink = _WriteThroughFile(_create_exclusive(path))
+        writer = Writer(sink, chunk_size=256 * 1024)
+        writer.start(profile="ros2")
+        ids, seq = {}, {}
+        for t in topics.TOPICS:
+            sid = writer.register_schema(t.type_name, "ros2msg", ros2msg_definition(t.type_name).encode())
+            ids[topics.resolve(t.name)] = writer.register_channel(
+                topics.resolve(t.name), "cdr", sid, {"topic_type_hash": type_hash(t.type_name),
+                                                     "offered_qos_profiles": topics.qos_yaml(t.qos)})
+        for k in range(samples):
+            t_ns = k * 1_000_000_000
+            for name, d in zip(names, data, strict=True):
+                seq[name] = seq.get(name, 0) + 1
+                writer.add_message(ids[name], t_ns, d, t_ns, seq[name])
+            if k % 300 == 299:
+                writer.flush()
+        writer.finish()
+        sink.close()
+
+    result = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, fn in (("ChunkedWriter", ours), ("mcap.writer.Writer", theirs)):
+            runs = []
+            for rep in range(3):
+                path = os.path.join(tmp, f"{name}{rep}.mcap")
+                start = time.perf_counter()
+                fn(path)
+                runs.append(time.perf_counter() - start)
+            result[name] = sorted(runs)[1]
+    return result

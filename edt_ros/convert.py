@@ -151,6 +151,7 @@ class SampleMessages:
         self._tether, self._q, self._q_dot = model.tether, model.layout.q, model.layout.q_dot
         self._geometry = scene.Geometry(model.config, self._sampler.s)
         self.tension_max = tension_max
+        self._poses = np.zeros((4, 7))
         n = self._sampler.s.size
         self._messages = {
             "clock": cdr.clock(),
@@ -205,21 +206,12 @@ class SampleMessages:
 
     def _fill_scene(self, sample, y: np.ndarray) -> None:
         """Markers and transforms of ``sample`` (see :mod:`edt_ros.scene`)."""
-        g, m, tf = self._geometry, self._fields["markers"], self._fields["tf"]
-        P_A = g.attachment_point(sample.r_A_N, sample.quat_A)
-        m["pose0"][0:3] = P_A
-        m["points0"][:] = sample.points_rel_N.T
-        scene.tension_colours(sample.tension, self.tension_max, m["colors0"])
-        _set_pose(m["pose1"], sample.r_A_N, sample.quat_A)
-        _set_pose(m["pose2"], sample.r_B_N, sample.quat_B)
-        _set_pose(tf["transform0"], sample.r_A_N, sample.quat_A)
-        _set_pose(tf["transform1"], sample.r_B_N, sample.quat_B)
-        _set_pose(tf["transform2"], P_A, _IDENTITY)
-        _set_pose(tf["transform3"], g.centre_of_mass(sample.r_A_N, sample.r_B_N, P_A, sample.points_rel_N),
-                  scene.orbital_frame_quat(y[S.ORBIT]))
-
-
-_IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
+        m, tf, poses = self._fields["markers"], self._fields["tf"], self._poses
+        self._geometry.fill(sample, y[S.ORBIT], self.tension_max, poses, m["points0"], m["colors0"])
+        # rows of poses: body A, body B, P_A, centre of mass (x y z qx qy qz qw)
+        for dest, row in ((m["pose1"], 0), (m["pose2"], 1), (m["pose0"], 2), (tf["transform0"], 0),
+                          (tf["transform1"], 1), (tf["transform2"], 2), (tf["transform3"], 3)):
+            dest[:] = poses[row]
 
 
 def _set_pose(pose: np.ndarray, r_N: np.ndarray, quat: np.ndarray) -> None:

@@ -68,6 +68,7 @@ class EDTSimNode(Node):
         self.left_physics = False  # a health error ended the run (health.policy: stop)
         self._health_reported = ("ok", ())
         self._resets = 0
+        self._segment_start_ns = self._last_log_ns = 0
         self._last_cmd_t = 0.0
         self._timed_out = False
         self._ticks = 0
@@ -78,6 +79,7 @@ class EDTSimNode(Node):
         self._last_diag = -math.inf
         self._make_io()
         self._add_log_channels()
+        self._start_segment("start")
         self.add_on_set_parameters_callback(self._on_set_parameters)
         period = self.settings.step / self.settings.real_time_factor if self.settings.real_time_factor > 0 else 1e-3
         # The simulator paces itself by the steady clock: with use_sim_time it would wait for its own /clock.
@@ -233,7 +235,7 @@ class EDTSimNode(Node):
         data = serialize_message(msg)  # once, for the wire and for the log
         pub.publish(data)
         if self.log is not None:
-            self.log.write_serialized(pub.topic_name, data, C.time_ns(t))
+            self.log.write_serialized(pub.topic_name, data, self._log_ns(t))
 
     def _publish(self, t: float) -> None:
         messages = self._outputs.serialize(t, self.sim.y, self.sim.current, self.commanded)
@@ -241,7 +243,7 @@ class EDTSimNode(Node):
             if pub is not None:
                 pub.publish(data)  # serialized once, for the wire and for the log
         if self.log is not None:
-            self.log.write_serialized_many(zip(self._sample_topics, messages, strict=True), C.time_ns(t))
+            self.log.write_serialized_many(zip(self._sample_topics, messages, strict=True), self._log_ns(t))
         # diagnostics at about 1 Hz of wall time (the ROS convention), and at the end of a run
         if time.monotonic() - self._last_diag >= 1.0 or self.done or self.sim.t >= self.config.scenario.duration > 0:
             self._publish_diagnostics(t)
@@ -267,7 +269,7 @@ class EDTSimNode(Node):
     def _on_command(self, msg: Float64) -> None:
         t = self.sim.t
         if self.log is not None:
-            self.log.write(self.cmd_topic, msg, C.time_ns(t))
+            self.log.write(self.cmd_topic, msg, self._log_ns(t))
         self.counters["received"] += 1
         value, limit = msg.data, self.settings.current_limit
         if not math.isfinite(value):
@@ -285,10 +287,31 @@ class EDTSimNode(Node):
             self._timed_out = False
             self.get_logger().info("current commands resumed")
 
+    def _log_ns(self, t: float) -> int:
+        """Log time (ns) of sim time ``t`` in the current segment: the segment's start plus ``t``."""
+        ns = self._segment_start_ns + C.time_ns(t)
+        self._last_log_ns = max(self._last_log_ns, ns)
+        return ns
+
+    def _start_segment(self, reason: str) -> None:
+        """Begin log segment ``self._resets``: a ``segment_<k>`` metadata record saying where its time starts.
+
+        Log time never runs backwards: a reset's segment starts one step after the
+        last message logged, and its messages are logged at that start plus their
+        sim time (their header stamps are the sim time, from 0 again).
+        """
+        if self._resets:
+            self._segment_start_ns = self._last_log_ns + C.time_ns(self.settings.step)
+        if self.log is not None:
+            self.log.add_metadata(f"segment_{self._resets}", {
+                "index": str(self._resets), "log_time_start_ns": str(self._segment_start_ns), "reason": reason,
+                "wall_time_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")})
+
     def _on_reset(self, request, response):
         if self.log is not None:  # the health of the run so far, before it is replaced
             self.log.add_metadata(f"health_before_reset_{self._resets + 1}", self._health_record())
         self._resets += 1
+        self._start_segment("reset")
         self._health_reported = ("ok", ())
         self._new_simulation()
         self.commanded = self.config.scenario.current

@@ -26,6 +26,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 FRAME_ECI = "eci"
 FRAME_TETHER = "edt_tether"
@@ -103,6 +104,55 @@ def orbital_frame_quat(elements) -> tuple[float, float, float, float]:
     return quat_multiply(quat_multiply(_quat_axis(2, raan), _quat_axis(0, inc)), _quat_axis(2, argp + nu))
 
 
+@njit(cache=True, nogil=True)
+def _fill(r_A, q_A, r_B, q_B, points_rel, tension, elements, attachment_A, w_A, w_B, w_points, inv_tension_max,
+          poses, points_out, colours_out):  # pragma: no cover - compiled (the Python twins above are tested)
+    """Everything of the scene that moves, in one compiled call (numpy calls cost ~1 µs each here).
+
+    ``poses`` (4, 7) gets the poses (x, y, z, qx, qy, qz, qw) of body A, body B,
+    P_A (identity rotation) and the centre of mass (orbital frame); ``points_out``
+    (n, 3) the points relative to P_A; ``colours_out`` (n, 4) the tension colours.
+    The same formulas as :func:`rotate`, :func:`orbital_frame_quat`,
+    :func:`tension_colours` and :meth:`Geometry.centre_of_mass`.
+    """
+    w, x, y, z = q_A[0], q_A[1], q_A[2], q_A[3]
+    vx, vy, vz = attachment_A[0], attachment_A[1], attachment_A[2]
+    tx, ty, tz = 2.0 * (y * vz - z * vy), 2.0 * (z * vx - x * vz), 2.0 * (x * vy - y * vx)
+    P = (r_A[0] + vx + w * tx + (y * tz - z * ty), r_A[1] + vy + w * ty + (z * tx - x * tz),
+         r_A[2] + vz + w * tz + (x * ty - y * tx))
+    n = tension.size
+    m_points = 0.0
+    c = np.zeros(3)
+    for k in range(n):
+        m_points += w_points[k]
+        for j in range(3):
+            points_out[k, j] = points_rel[j, k]
+            c[j] += w_points[k] * points_rel[j, k]
+        f = min(max(tension[k] * inv_tension_max, 0.0), 1.0)
+        if tension[k] > 0.0:
+            colours_out[k, 0], colours_out[k, 1], colours_out[k, 2] = f, 0.2, 1.0 - f
+        else:
+            colours_out[k, 0], colours_out[k, 1], colours_out[k, 2] = 0.5, 0.5, 0.5
+        colours_out[k, 3] = 1.0
+    for j in range(3):
+        poses[0, j], poses[1, j], poses[2, j] = r_A[j], r_B[j], P[j]
+        poses[3, j] = w_A * r_A[j] + w_B * r_B[j] + m_points * P[j] + c[j]
+    for row, q in ((0, q_A), (1, q_B)):
+        poses[row, 3], poses[row, 4], poses[row, 5], poses[row, 6] = q[1], q[2], q[3], q[0]
+    poses[2, 3], poses[2, 4], poses[2, 5], poses[2, 6] = 0.0, 0.0, 0.0, 1.0
+    # orbital frame: RAAN about z, inclination about x, argument of latitude about z
+    h1, h2, h3 = elements[2] / 2, elements[3] / 2, (elements[4] + elements[5]) / 2
+    a0, a3 = math.cos(h1), math.sin(h1)
+    b0, b1 = math.cos(h2), math.sin(h2)
+    c0, c3 = math.cos(h3), math.sin(h3)
+    # (a0 + a3 k)(b0 + b1 i)(c0 + c3 k)
+    p0, p1, p2, p3 = a0 * b0, a0 * b1, a3 * b1, a3 * b0
+    poses[3, 6] = p0 * c0 - p3 * c3
+    poses[3, 3] = p1 * c0 + p2 * c3
+    poses[3, 4] = p2 * c0 - p1 * c3
+    poses[3, 5] = p3 * c0 + p0 * c3
+
+
 class Geometry:
     """Positions a scene needs from one sample: P_A, the centre of mass, the orbital-frame attitude.
 
@@ -130,6 +180,13 @@ class Geometry:
         total = a.mass + b.mass + m_tether
         self._w_A, self._w_B, self._w_points = a.mass / total, b.mass / total, w / total
         self.boxes = (equivalent_box(a.mass, a.inertia), equivalent_box(b.mass, b.inertia))
+
+    def fill(self, sample, elements: np.ndarray, tension_max: float, poses: np.ndarray, points: np.ndarray,
+             colours: np.ndarray) -> None:
+        """Write the moving parts of a :class:`~edt_dynamics.diagnostics.Sample` (see :func:`_fill`)."""
+        _fill(sample.r_A_N, sample.quat_A, sample.r_B_N, sample.quat_B, sample.points_rel_N, sample.tension,
+              elements, self.attachment_A, self._w_A, self._w_B, self._w_points, 1.0 / tension_max,
+              poses, points, colours)
 
     def attachment_point(self, r_A_N: np.ndarray, quat_A: np.ndarray) -> np.ndarray:
         """P_A in eci (m)."""

@@ -309,6 +309,65 @@ def test_round_trip_three_readers_layout_and_metadata(rclpy_module, tmp_path):
 
 
 
+def _write_script(writer) -> None:
+    """Every writer call the logs make: metadata around chunks, late schemas and channels, times out of order."""
+    writer.start(profile="ros2", library="test")
+    writer.add_metadata("run", {"a": "1"})
+    s1 = writer.register_schema("p/msg/A", "ros2msg", b"float64 x")
+    a = writer.register_channel("/a", "cdr", s1, {"topic_type_hash": "RIHS01_00"})
+    b = writer.register_channel("/b", "cdr", s1)
+    for k in range(40):
+        writer.add_message(a if k % 3 else b, (k * 7919) % 50 * 1000 + 5, bytes([k % 256]) * (k * 13 % 97), k, k + 1)
+        if k == 17:
+            writer.flush()
+            writer.add_metadata("mid", {"k": str(k)})
+    s2 = writer.register_schema("p/msg/B", "ros2msg", b"int8 y")
+    c = writer.register_channel("/c", "cdr", s2)
+    writer.add_message(c, 3, b"late", 3, 1)
+    writer.add_attachment(1, 2, "notes.txt", "text/plain", b"hello")
+    writer.register_channel("/unused", "cdr", s2)
+    writer.finish()
+
+
+def test_chunked_writer_writes_the_bytes_of_mcaps_writer():
+    """Without compression (the one thing chosen differently) the lean writer and mcap's Writer agree byte for byte."""
+    import io
+
+    from mcap.writer import CompressionType, Writer
+
+    from edt_ros.mcap_writer import ChunkedWriter
+
+    class Sink(io.BytesIO):
+        pass  # not a RawIOBase: mcap's Writer would wrap one in a BufferedWriter
+
+    for chunk_size in (1 << 20, 300):  # one chunk per flush; chunks finished by size
+        ours, theirs = Sink(), Sink()
+        _write_script(ChunkedWriter(ours, chunk_size, "none"))
+        _write_script(Writer(theirs, chunk_size=chunk_size, compression=CompressionType.NONE))
+        assert ours.getvalue() == theirs.getvalue(), chunk_size
+        with io.BytesIO(ours.getvalue()) as f:
+            summary = make_reader(f).get_summary()
+        assert len(summary.chunk_indexes) > (2 if chunk_size == 300 else 1)
+
+
+def test_chunked_writer_zstd_and_lz4_chunks_hold_the_same_records():
+    import io
+
+    from mcap.stream_reader import StreamReader
+
+    from edt_ros.mcap_writer import ChunkedWriter
+
+    def records(compression):
+        sink = io.BytesIO()
+        _write_script(ChunkedWriter(sink, 300, compression))
+        sink.seek(0)
+        content = ("Schema", "Channel", "Message", "Metadata", "Attachment", "Statistics")  # offsets differ
+        return [r for r in StreamReader(sink, validate_crcs=True).records if type(r).__name__ in content]
+
+    plain = records("none")
+    assert records("zstd") == plain and records("lz4") == plain
+    assert sum(type(r).__name__ == "Message" for r in plain) == 41
+
 @pytest.mark.ros
 def test_channels_schemas_and_qos(rclpy_module, tmp_path):
     from rosbags.highlevel import AnyReader
@@ -386,16 +445,17 @@ def test_write_serialized_many_is_write_serialized_for_each(rclpy_module, tmp_pa
 
 @pytest.mark.ros
 def test_lz4_or_none_when_zstd_is_missing(rclpy_module, tmp_path, monkeypatch, caplog):
-    import mcap.writer
     from std_msgs.msg import Float64
 
-    monkeypatch.setattr(mcap.writer, "zstandard", None)
+    from edt_ros import mcap_writer
+
+    monkeypatch.setattr(mcap_writer, "zstandard", None)
     with McapLog(tmp_path / "lz4.mcap") as log:
         log.add_channel("/a", Float64)
         log.write("/a", Float64(data=3.0), 1)
     assert log.compression == "lz4"
     assert "zstd compression is not available" in caplog.text
-    monkeypatch.setattr(mcap.writer, "lz4", None)
+    monkeypatch.setattr(mcap_writer, "lz4_frame", None)
     with McapLog(tmp_path / "none.mcap") as log:
         log.add_channel("/a", Float64)
         log.write("/a", Float64(data=3.0), 1)

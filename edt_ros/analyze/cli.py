@@ -72,9 +72,8 @@ def analyze_log(log: str | Path, out_dir: str | Path, progress: bool | None = No
     LogError
         The log cannot be analysed (one-line reason).
     """
-    from .plots import write_plots
     from .read import LogError, read_history, scan_readable
-    from .summary import summarize
+    from .segments import split_segments
 
     log, out_dir = Path(log), Path(out_dir)
     recovered: dict[str, Any] | None = None
@@ -90,23 +89,54 @@ def analyze_log(log: str | Path, out_dir: str | Path, progress: bool | None = No
         recovered = {"source": str(log), "file": str(dst), "messages": sum(counts.values()), "counts": counts}
         history = read_history(dst, progress=progress)
     out_dir.mkdir(parents=True, exist_ok=True)
-    summary = summarize(history)
-    if recovered is not None:
-        summary["recovered"] = recovered
-        summary["recovered"]["reason"] = history.metadata.get("recovery", {}).get("reason", "")
+    parts = split_segments(history)
+    if len(parts) > 1:  # one directory per segment: every figure's time axis runs forwards
+        summaries = [_analyze_part(part, out_dir / f"segment_{part.segment.index}") for part in parts]
+        summary = {"log": str(log), "segments": summaries}
+        if recovered is not None:
+            summary["recovered"] = recovered
+        _write_json(out_dir / "summary.json", summary)
+        return parts[-1], summary
+    summary = _analyze_part(history, out_dir, recovered)
     if history.metadata.get("mms", {}).get("solution", "none") == "fem":
         from ..mms_score import score_log
 
         summary["mms"] = score_log(recovered["file"] if recovered else log)  # RMS errors of u, v, w (m)
-    written, skipped = write_plots(history, out_dir)
-    summary["plots"] = written
-    summary["warnings"] = summary.get("warnings", []) + skipped
     _write_json(out_dir / "summary.json", summary)
     return history, summary
 
 
+def _analyze_part(history: Any, out_dir: Path, recovered: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Summary and figures of one history (a whole log or one of its segments) into ``out_dir``."""
+    from .plots import write_plots
+    from .summary import summarize
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    summary = summarize(history)
+    if history.segment is not None:
+        seg = history.segment
+        summary["segment"] = {"index": seg.index, "log_time_start_ns": seg.start_ns, "reason": seg.reason,
+                              "out": str(out_dir)}
+    if recovered is not None:
+        summary["recovered"] = recovered
+        summary["recovered"]["reason"] = history.metadata.get("recovery", {}).get("reason", "")
+    written, skipped = write_plots(history, out_dir)
+    summary["plots"] = written
+    summary["warnings"] = summary.get("warnings", []) + skipped
+    if history.segment is not None:
+        _write_json(out_dir / "summary.json", summary)
+    return summary
+
+
 def _report(summary: dict[str, Any], out_dir: Path) -> str:
-    """A few human-readable lines about one analysed log."""
+    """A few human-readable lines about one analysed log (a block per segment if it has several)."""
+    if "segments" in summary:
+        blocks = [f"{summary['log']}: {len(summary['segments'])} segments (the node was reset); each analysed alone"]
+        for part in summary["segments"]:
+            seg = part["segment"]
+            blocks.append(f"segment {seg['index']} ({seg['reason']}, log time {seg['log_time_start_ns'] / 1e9:g} s "
+                          f"+ sim time): " + _report(part, Path(seg["out"])))
+        return "\n".join(blocks)
     sc = summary["scenario"]
     lines = [f"{summary['log']}: {discretization_label(sc['discretization'])}, i = {sc['current_A']} A, "
              f"{summary['duration_s']} s of sim time -> {out_dir}"]

@@ -247,6 +247,9 @@ class RunHistory:
         The node's ``/diagnostics`` integrator statuses in time order.
     health : list of DiagnosticSample
         Its ``edt_sim: physics`` statuses (the physics checks, :mod:`edt_dynamics.health`) in time order.
+    segment : Segment or None
+        Set by :func:`edt_ros.analyze.segments.split_segments`: the part of the log
+        between two resets this history holds, times from the segment's start.
     warnings : list of str
         What was missing or odd (the analysis continued without it).
     """
@@ -271,6 +274,8 @@ class RunHistory:
     diagnostics: list[DiagnosticSample] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
     health: list[DiagnosticSample] = field(default_factory=list)
+    #: the log segment this history covers (:mod:`edt_ros.analyze.segments`); None: the whole log
+    segment: Any = None
 
     @property
     def mu(self) -> float:
