@@ -68,12 +68,12 @@ from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValu
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
+from .topics import BY_KEY, qos_profile, topic_names
+
 NODE_NAME = "edt_controller"
-RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 #: An orbit sample older (in stamp time) than this is not used for the beta term (s).
 ORBIT_STALE_S = 60.0
 
@@ -171,9 +171,10 @@ class EDTController(Node):
         self._orbit: tuple[float, float] | None = None  # (stamp, u)
         self._index: tuple[int, int] | None = None
         self._names: list[str] | None = None
-        self.pub = self.create_publisher(Float64, "/edt_sim/current_cmd", RELIABLE)
-        self.create_subscription(JointState, "/edt_sim/libration", self._on_libration, RELIABLE)
-        self.create_subscription(JointState, "/edt_sim/orbit", self._on_orbit, RELIABLE)
+        names, qos = topic_names(), {key: qos_profile(BY_KEY[key].qos) for key in ("command", "libration", "orbit")}
+        self.pub = self.create_publisher(Float64, names["command"], qos["command"])
+        self.create_subscription(JointState, names["libration"], self._on_libration, qos["libration"])
+        self.create_subscription(JointState, names["orbit"], self._on_orbit, qos["orbit"])
         self.get_logger().info(f"libration damping: {self.law}, period {self.period:g} s, "
                                f"use_sim_time {self.get_parameter('use_sim_time').value}")
 

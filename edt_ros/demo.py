@@ -35,10 +35,10 @@ import numpy as np
 
 from edt_dynamics.parameters import SimulationConfig
 
+from .topics import topic_names
+
 BIN = Path(sys.executable).parent
-CMD_TOPIC = "/edt_sim/current_cmd"
-LIBRATION_TOPIC = "/edt_sim/libration"
-CURRENT_TOPIC = "/edt_sim/current"
+CMD_TOPIC, LIBRATION_TOPIC, CURRENT_TOPIC = (topic_names()[key] for key in ("command", "libration", "current"))
 
 
 def orbit_period(config: SimulationConfig | None = None) -> float:

@@ -19,7 +19,9 @@ from edt_dynamics.config import load_config
 from edt_dynamics.mms import SOLUTIONS
 from edt_dynamics.mms.study import COMPONENTS, observed_orders, rms_errors
 
-CLOUD_TOPIC = "/edt_sim/tether/points"
+from .topics import topic_names
+
+CLOUD_TOPIC = topic_names()["cloud"]
 _FIELDS = ("x", "y", "z", "s", "u", "v", "w", "tension", "strain")
 
 

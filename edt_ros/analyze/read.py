@@ -29,6 +29,7 @@ import yaml
 from edt_dynamics.config import DEFAULT_NODE_NAME, config_from_flat, ros_parameters_block
 from edt_dynamics.orbit import position_velocity_N
 from edt_dynamics.parameters import ParameterError, SimulationConfig
+from edt_ros.topics import topic_names as all_topic_names
 
 __all__ = [
     "LogError",
@@ -62,14 +63,12 @@ def topic_names(node: str = DEFAULT_NODE) -> dict[str, str]:
     Keys: ``clock``, ``pose_a``, ``pose_b``, ``cloud``, ``libration``, ``orbit``,
     ``current``, ``tip``, ``diagnostics``, ``command``.
     """
-    node = "/" + node.strip("/")
-    return {
-        "clock": "/clock", "pose_a": f"{node}/body_a/pose", "pose_b": f"{node}/body_b/pose",
-        "cloud": f"{node}/tether/points", "libration": f"{node}/libration", "orbit": f"{node}/orbit",
-        "current": f"{node}/current", "tip": f"{node}/tether/tip", "diagnostics": "/diagnostics",
-        "command": f"{node}/current_cmd",
-    }
+    names = all_topic_names(node)  # edt_ros.topics: the one place topic names are written
+    return {key: names[key] for key in _SERIES_KEYS}
 
+
+#: The topics read into series (markers and /tf are for viewers: not read here).
+_SERIES_KEYS = ("clock", "pose_a", "pose_b", "cloud", "libration", "orbit", "current", "tip", "diagnostics", "command")
 
 #: The node's own topics (not the global /clock and /diagnostics): a log without any is not an EDT log.
 _EDT_KEYS = ("pose_a", "pose_b", "cloud", "libration", "orbit", "current", "tip", "command")
