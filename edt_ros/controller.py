@@ -280,7 +280,6 @@ def main(argv: list[str] | None = None) -> int:
     """Console entry point (``edt-controller``). Prints a JSON summary line on exit."""
     argv = sys.argv if argv is None else argv
     from .params import wants_help
-    from .runtime import spin_until_stopped
 
     if wants_help(argv):
         print(f"usage: edt-controller [--ros-args -p name:=value ...]\n\n{__doc__.strip()}")
@@ -289,7 +288,7 @@ def main(argv: list[str] | None = None) -> int:
     node = None
     try:
         node = EDTController()
-        spin_until_stopped(node)
+        rclpy.spin(node)  # until rclpy's own SIGINT/SIGTERM handlers shut the context down
         return 0
     except (InvalidParameterValueException, InvalidParameterTypeException, ValueError) as err:
         print(f"edt_controller: invalid parameter: {err}", file=sys.stderr)
