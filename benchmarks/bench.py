@@ -89,42 +89,54 @@ def warm_up() -> None:
         orbit_run(2, 10.0, integ, quad, paper=base is not None)
 
 
+def _node_run(ne: int, duration: float, every: int) -> tuple[float, int, float]:
+    """One node run (logging on, max speed): wall time (s), log size (bytes), time inside the log writer (s)."""
+    import tempfile
+
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from rclpy.signals import SignalHandlerOptions
+
+    from edt_ros.node import EDTSimNode
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, signal_handler_options=SignalHandlerOptions.NO)
+    with tempfile.TemporaryDirectory() as tmp:
+        node = EDTSimNode(context=ctx, parameter_overrides=[
+            Parameter("discretization.num_elements", value=ne), Parameter("scenario.duration", value=duration),
+            Parameter("sim.log_path", value=f"{tmp}/bench.mcap"), Parameter("sim.progress_every", value=0.0),
+            Parameter("sim.publish_every", value=every)])
+        executor = SingleThreadedExecutor(context=ctx)
+        executor.add_node(node)
+        start = time.perf_counter()
+        while not node.done:
+            executor.spin_once(timeout_sec=0.0)
+        node_wall = time.perf_counter() - start
+        executor.shutdown()
+        write_seconds = node.log.write_seconds
+        node.close()
+        size = Path(f"{tmp}/bench.mcap").stat().st_size
+        node.destroy_node()
+    rclpy.try_shutdown(context=ctx)
+    return node_wall, size, write_seconds
+
+
 def node_overhead(quick: bool) -> None:
     """The ROS node (logging on, as fast as possible, 1 s steps) against the core alone, same steps."""
     try:
-        import rclpy
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.parameter import Parameter
-        from rclpy.signals import SignalHandlerOptions
+        import rclpy  # noqa: F401
 
-        from edt_ros.node import EDTSimNode
+        import edt_ros.node  # noqa: F401
     except ImportError as err:  # the core benchmarks do not need ROS
         print(f"(node benchmark skipped: {err})")
         return
     import os
-    import tempfile
 
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "OFF")
     duration = 300.0 if quick else 1800.0
     for ne, every in ((2, 1), (10, 1), (32, 1), (32, 2), (32, 4)):  # the first run only loads compiled code
-        ctx = rclpy.Context()
-        rclpy.init(context=ctx, signal_handler_options=SignalHandlerOptions.NO)
-        with tempfile.TemporaryDirectory() as tmp:
-            node = EDTSimNode(context=ctx, parameter_overrides=[
-                Parameter("discretization.num_elements", value=ne), Parameter("scenario.duration", value=duration),
-                Parameter("sim.log_path", value=f"{tmp}/bench.mcap"), Parameter("sim.progress_every", value=0.0),
-                Parameter("sim.publish_every", value=every)])
-            executor = SingleThreadedExecutor(context=ctx)
-            executor.add_node(node)
-            start = time.perf_counter()
-            while not node.done:
-                executor.spin_once(timeout_sec=0.0)
-            node_wall = time.perf_counter() - start
-            executor.shutdown()
-            node.close()
-            size = Path(f"{tmp}/bench.mcap").stat().st_size
-            node.destroy_node()
-        rclpy.try_shutdown(context=ctx)
+        node_wall, size, write_seconds = _node_run(ne, duration, every)
         cfg = SimulationConfig().replace(discretization={"num_elements": ne}, scenario={"duration": duration})
         sim = Simulation(cfg)
         start = time.perf_counter()
@@ -138,28 +150,39 @@ def node_overhead(quick: bool) -> None:
         row("core alone, same 1 s steps", f"N_e={ne}, {duration:.0f} s", core_wall, node_wall / core_wall,
             f"node overhead {(node_wall - core_wall) / node_wall:.0%} of node wall time")
         if (ne, every) == (32, 1):
-            library_share(sim, node_wall, samples=int(duration) + 1)
+            library_share(sim, ne, duration, node_wall, write_seconds)
 
 
-def library_share(sim, node_wall: float, samples: int) -> None:
+def library_share(sim, ne: int, duration: float, node_wall: float, write_seconds: float) -> None:
     """The node's hand-written pieces against the libraries, as shares of its wall time (same run, same samples).
 
-    Serializing each sample with rclpy/rosbags instead of edt_ros/cdr.py, and
-    logging it with mcap.writer.Writer instead of edt_ros/mcap_writer.py.
+    Serializing each sample with rclpy/rosbags instead of edt_ros/cdr.py (measured
+    on one sample), and logging with mcap.writer.Writer instead of
+    edt_ros/mcap_writer.py (the same node run again with the other writer; the
+    time inside the writer as a share of that run's wall time).
     """
-    from serialization import log_write_s, per_sample_us
+    from serialization import per_sample_us
 
-    s = np.linspace(0.0, sim.model.L, sim.config.discretization.num_elements + 1)
+    import edt_ros.mcap_log
+
+    samples = int(duration) + 1
+    s = np.linspace(0.0, sim.model.L, ne + 1)
     cost = per_sample_us(sim.model, s, sim.y)
     extra = (cost["libraries"] - cost["in_place"]) * 1e-6 * samples
     row("one sample serialized in place (edt_ros/cdr.py)", "10 messages", cost["in_place"] * 1e-6)
     row("the same by rclpy + rosbags serializers", "10 messages", cost["libraries"] * 1e-6,
         cost["libraries"] / cost["in_place"],
         f"would add {extra:.2f} s = {extra / node_wall:.0%} of the node's wall time")
-    logged = log_write_s(sim.model, s, sim.y, samples)
-    for name, seconds in logged.items():
-        row(f"logging {samples} samples with {name}", "10 messages each", seconds,
-            seconds / logged["ChunkedWriter"], f"{seconds / node_wall:.0%} of the node's wall time")
+    edt_ros.mcap_log.DEFAULT_WRITER = "mcap"
+    try:
+        mcap_wall, _, mcap_seconds = _node_run(ne, duration, 1)
+    finally:
+        edt_ros.mcap_log.DEFAULT_WRITER = "chunked"
+    row("time in the log writer, ChunkedWriter", f"N_e={ne}, {duration:.0f} s", write_seconds, None,
+        f"{write_seconds / node_wall:.0%} of the node's wall time")
+    row("time in the log writer, mcap.writer.Writer", f"N_e={ne}, {duration:.0f} s", mcap_seconds,
+        mcap_seconds / write_seconds, f"{mcap_seconds / mcap_wall:.0%} of that node run's wall time "
+        f"({mcap_wall:.3f} s)")
 
 
 def main() -> int:

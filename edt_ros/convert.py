@@ -22,6 +22,7 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
+from numba import njit
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, PointCloud2, PointField
 from std_msgs.msg import Header
@@ -151,7 +152,7 @@ class SampleMessages:
         self._tether, self._q, self._q_dot = model.tether, model.layout.q, model.layout.q_dot
         self._geometry = scene.Geometry(model.config, self._sampler.s)
         self.tension_max = tension_max
-        self._poses = np.zeros((4, 7))
+        self._poses = np.zeros((4, 7))  # rows: body A, body B, P_A, centre of mass (scene.Geometry.fill)
         n = self._sampler.s.size
         self._messages = {
             "clock": cdr.clock(),
@@ -170,6 +171,11 @@ class SampleMessages:
         self._points = self._fields["cloud"]["points"]
         self._points[:, CLOUD_FIELDS.index("s")] = self._sampler.s  # fixed points: written once
         self._init_markers(model.L)
+        f, m, tf = self._fields, self._fields["markers"], self._fields["tf"]
+        self._dest = (f["pose_a"]["pose"], f["pose_b"]["pose"], self._points, f["libration"]["position"],
+                      f["libration"]["velocity"], f["orbit"]["position"], f["current"]["position"],
+                      f["tip"]["position"], f["tip"]["velocity"], m["pose0"], m["pose1"], m["pose2"],
+                      tf["transform0"], tf["transform1"], tf["transform2"], tf["transform3"])
 
     def _init_markers(self, length: float) -> None:
         """The parts of the markers that do not move: orientation of the line, sizes, body colours."""
@@ -186,39 +192,43 @@ class SampleMessages:
     def serialize(self, t: float, y: np.ndarray, applied: float, commanded: float) -> list[bytes]:
         """CDR bytes of every message (in :attr:`keys` order) at time ``t`` (s), for state ``y`` and the currents (A)."""
         sample = self._sampler(y)
-        f = self._fields
-        _set_pose(f["pose_a"]["pose"], sample.r_A_N, sample.quat_A)
-        _set_pose(f["pose_b"]["pose"], sample.r_B_N, sample.quat_B)
-        points = self._points  # columns x y z s u v w tension strain
-        points[:, 0:3] = sample.points_rel_N.T
-        points[:, 4:7] = sample.displacement.T
-        points[:, 7] = sample.tension
-        points[:, 8] = sample.strain
-        f["libration"]["position"][:] = y[S.LIBRATION]
-        f["libration"]["velocity"][:] = y[S.LIBRATION_RATE]
-        f["orbit"]["position"][:] = y[S.ORBIT]
-        f["current"]["position"][:] = (applied, commanded)
-        f["tip"]["position"][0] = self._tether.tip_displacement(y[self._q])  # w(L) = tip . q (AMM: all w modes)
-        f["tip"]["velocity"][0] = self._tether.tip_displacement(y[self._q_dot])
-        self._fill_scene(sample, y)
+        poses = self._poses
+        m = self._fields["markers"]
+        self._geometry.fill(sample, y[S.ORBIT], self.tension_max, poses, m["points0"], m["colors0"])
+        # w(L) = tip . q (AMM: all w modes), by the core's own dot product (the bytes must match it)
+        tip = (float(self._tether.tip_displacement(y[self._q])), float(self._tether.tip_displacement(y[self._q_dot])))
+        _write_sample(poses, sample.points_rel_N, sample.displacement, sample.tension, sample.strain,
+                      y[S.LIBRATION_STATE], y[S.ORBIT], applied, commanded, tip[0], tip[1], self._dest)
         sec, nanosec = stamp_parts(t)
         return [msg.to_bytes(sec, nanosec) for msg in self._messages.values()]
 
-    def _fill_scene(self, sample, y: np.ndarray) -> None:
-        """Markers and transforms of ``sample`` (see :mod:`edt_ros.scene`)."""
-        m, tf, poses = self._fields["markers"], self._fields["tf"], self._poses
-        self._geometry.fill(sample, y[S.ORBIT], self.tension_max, poses, m["points0"], m["colors0"])
-        # rows of poses: body A, body B, P_A, centre of mass (x y z qx qy qz qw)
-        for dest, row in ((m["pose1"], 0), (m["pose2"], 1), (m["pose0"], 2), (tf["transform0"], 0),
-                          (tf["transform1"], 1), (tf["transform2"], 2), (tf["transform3"], 3)):
-            dest[:] = poses[row]
 
+@njit(cache=True, nogil=True)
+def _write_sample(poses, points_rel, displacement, tension, strain, libration, orbit, applied, commanded, tip,
+                  tip_rate, dest):  # pragma: no cover - compiled; test_cdr compares its bytes with rclpy's
+    """Every value of a sample into the messages' buffers, in one compiled call (numpy calls cost ~1 µs each).
 
-def _set_pose(pose: np.ndarray, r_N: np.ndarray, quat: np.ndarray) -> None:
-    """Position x, y, z then orientation x, y, z, w of a scalar-first quaternion."""
-    pose[0:3] = r_N
-    pose[3:6] = quat[1:4]
-    pose[6] = quat[0]
+    ``poses`` rows: body A, body B, P_A, centre of mass (x y z qx qy qz qw, from
+    :meth:`edt_ros.scene.Geometry.fill`). ``dest``: the views of :attr:`SampleMessages._dest`.
+    """
+    (pose_a, pose_b, cloud, lib_pos, lib_vel, orbit_pos, current_pos, tip_pos, tip_vel,
+     m_pose0, m_pose1, m_pose2, tf0, tf1, tf2, tf3) = dest
+    for k in range(7):
+        pose_a[k], pose_b[k], m_pose1[k], m_pose2[k], m_pose0[k] = (poses[0, k], poses[1, k], poses[0, k],
+                                                                   poses[1, k], poses[2, k])
+        tf0[k], tf1[k], tf2[k], tf3[k] = poses[0, k], poses[1, k], poses[2, k], poses[3, k]
+    for i in range(tension.size):  # cloud columns x y z s u v w tension strain (s is fixed)
+        for j in range(3):
+            cloud[i, j] = points_rel[j, i]
+            cloud[i, 4 + j] = displacement[j, i]
+        cloud[i, 7] = tension[i]
+        cloud[i, 8] = strain[i]
+    lib_pos[0], lib_pos[1], lib_vel[0], lib_vel[1] = libration[0], libration[1], libration[2], libration[3]
+    for k in range(6):
+        orbit_pos[k] = orbit[k]
+    current_pos[0], current_pos[1] = applied, commanded
+    tip_pos[0], tip_vel[0] = tip, tip_rate
+
 
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 

@@ -35,6 +35,7 @@ import operator
 import os
 import struct
 import threading
+import time
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any
@@ -42,7 +43,7 @@ from typing import Any
 from mcap.exceptions import EndOfFile, McapError, UnsupportedCompressionError
 from mcap.records import Attachment, Channel, DataEnd, Header, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
-from mcap.writer import LIBRARY_IDENTIFIER
+from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
 
 from edt_ros import __version__
 from edt_ros.mcap_writer import ChunkedWriter
@@ -154,18 +155,39 @@ def _create_exclusive(path: str) -> Any:
     return open(path, "xb", buffering=0)  # "x": never overwrite; closed by the owner
 
 
-def _open_writer(sink: _WriteThroughFile, compression: str, chunk_size: int) -> tuple[ChunkedWriter, str]:
+class _LibraryWriter(Writer):
+    """mcap's own ``Writer`` with :class:`ChunkedWriter`'s batch call (for ``McapLog(writer="mcap")``)."""
+
+    def __init__(self, stream: Any, chunk_size: int, compression: str) -> None:
+        super().__init__(stream, chunk_size=chunk_size, compression={
+            "zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}[compression])
+
+    def add_messages(self, log_time: int, publish_time: int, messages: list[tuple[int, int, bytes]]) -> None:
+        for channel_id, sequence, data in messages:
+            self.add_message(channel_id, log_time, data, publish_time, sequence)
+
+
+#: The writer classes of ``McapLog(writer=...)``.
+WRITERS = {"chunked": ChunkedWriter, "mcap": _LibraryWriter}
+#: What ``McapLog(writer=None)`` uses; benchmarks/bench.py switches it to measure mcap's Writer in the node.
+DEFAULT_WRITER = "chunked"
+
+
+def _open_writer(sink: _WriteThroughFile, compression: str, chunk_size: int,
+                 writer: str = "chunked") -> tuple[ChunkedWriter, str]:
     """A chunked MCAP writer with the first available compression, starting at ``compression``."""
     if compression not in _FALLBACK:
         raise ValueError(f"`compression` must be one of {sorted(_FALLBACK)}, got {compression!r}")
+    if writer not in WRITERS:
+        raise ValueError(f"`writer` must be one of {sorted(WRITERS)}, got {writer!r}")
     for name in _FALLBACK[_FALLBACK.index(compression):]:
         try:
-            writer = ChunkedWriter(sink, chunk_size, name)
+            writer_ = WRITERS[writer](sink, chunk_size, name)
         except UnsupportedCompressionError:
             continue
         if name != compression:
             _log.warning("MCAP %s compression is not available (package missing); writing %s chunks", compression, name)
-        return writer, name
+        return writer_, name
     raise AssertionError("uncompressed chunks are always available")  # pragma: no cover
 
 
@@ -204,6 +226,10 @@ class McapLog:
         :meth:`flush` finishes it earlier.
     profile
         MCAP header profile; ``"ros2"`` is what rosbag2 and rosbags require.
+    writer
+        ``"chunked"`` (:class:`edt_ros.mcap_writer.ChunkedWriter`) or ``"mcap"``
+        (``mcap.writer.Writer``): the same records (tests/test_mcap_log.py); None:
+        :data:`DEFAULT_WRITER`. :attr:`write_seconds` sums the time spent writing.
 
     Examples
     --------
@@ -222,6 +248,7 @@ class McapLog:
         compression: str = "zstd",
         chunk_size: int = 256 * 1024,
         profile: str = "ros2",
+        writer: str | None = None,
     ) -> None:
         chunk_size = operator.index(chunk_size)
         if chunk_size <= 0:
@@ -233,7 +260,8 @@ class McapLog:
         self._raw = _create_exclusive(self.path)
         try:
             self._sink = _WriteThroughFile(self._raw)
-            self._writer, self.compression = _open_writer(self._sink, compression, chunk_size)
+            self._writer, self.compression = _open_writer(self._sink, compression, chunk_size,
+                                                          writer or DEFAULT_WRITER)
             self._writer.start(profile=profile, library=LIBRARY)
             for name, data in records.items():
                 self._writer.add_metadata(name, data)
@@ -242,6 +270,7 @@ class McapLog:
             os.unlink(self.path)  # created above by this call (exclusive create), so ours to remove
             raise
         self._closed = False
+        self.write_seconds = 0.0
         self._schemas: dict[str, int] = {}  # pkg/msg/Type -> schema id
         self._channels: dict[str, tuple[int, str]] = {}  # topic -> (channel id, pkg/msg/Type)
         self._sequence: dict[int, int] = {}  # channel id -> last sequence number written
@@ -361,7 +390,9 @@ class McapLog:
             for k, (channel_id, data) in enumerate(resolved):
                 sequence[channel_id] += 1
                 resolved[k] = (channel_id, sequence[channel_id], data)
+            start = time.perf_counter()
             self._writer.add_messages(log_time_ns, publish_time_ns, resolved)
+            self.write_seconds += time.perf_counter() - start
 
     def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
         """Write an MCAP Metadata record ``name`` with string keys and values (written at once)."""
@@ -379,7 +410,9 @@ class McapLog:
         """
         with self._lock:
             self._check_open("flush")
+            start = time.perf_counter()
             self._writer.flush()  # public API: ends the chunk in progress and writes it (no private hooks)
+            self.write_seconds += time.perf_counter() - start
             if fsync:
                 self._sink.fsync()
 

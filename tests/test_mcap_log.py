@@ -241,11 +241,15 @@ def test_definitions_name_every_field_of_the_installed_msg_files():
 # --- round trip through three independent readers ---
 
 @pytest.mark.ros
-def test_round_trip_three_readers_layout_and_metadata(rclpy_module, tmp_path):
+@pytest.mark.parametrize("writer", ["chunked", "mcap"])
+def test_round_trip_three_readers_layout_and_metadata(rclpy_module, tmp_path, monkeypatch, writer):
     from mcap_ros2.decoder import DecoderFactory
     from rclpy.serialization import deserialize_message
     from rosbags.highlevel import AnyReader
 
+    import edt_ros.mcap_log
+
+    monkeypatch.setattr(edt_ros.mcap_log, "DEFAULT_WRITER", writer)
     path = tmp_path / "run.mcap"
     config = {"orbit_altitude_m": "400000.0", "num_elements": "10", "current_A": "1.0"}
     samples = write_samples(path, metadata={"edt_config": config})
