@@ -89,8 +89,14 @@ def warm_up() -> None:
         orbit_run(2, 10.0, integ, quad, paper=base is not None)
 
 
-def _node_run(ne: int, duration: float, every: int) -> tuple[float, int, float]:
-    """One node run (logging on, max speed): wall time (s), log size (bytes), time inside the log writer (s)."""
+def _node_run(ne: int, duration: float, every: int) -> tuple[float, int, float, float]:
+    """One node run (logging on, max speed).
+
+    Returns wall time (s), log size (bytes), time inside the log writer (s) and
+    time inside the core's ``Simulation.advance`` (s): node wall minus that is
+    the node's overhead measured within one run, which contention from other
+    processes shifts less than a comparison of two separate runs.
+    """
     import tempfile
 
     import rclpy
@@ -109,6 +115,16 @@ def _node_run(ne: int, duration: float, every: int) -> tuple[float, int, float]:
             Parameter("sim.publish_every", value=every)])
         executor = SingleThreadedExecutor(context=ctx)
         executor.add_node(node)
+        in_core = [0.0]
+        advance = node.sim.advance
+
+        def timed_advance(t):  # the instance attribute shadows the method for this run
+            t0 = time.perf_counter()
+            out = advance(t)
+            in_core[0] += time.perf_counter() - t0
+            return out
+
+        node.sim.advance = timed_advance
         start = time.perf_counter()
         while not node.done:
             executor.spin_once(timeout_sec=0.0)
@@ -119,7 +135,7 @@ def _node_run(ne: int, duration: float, every: int) -> tuple[float, int, float]:
         size = Path(f"{tmp}/bench.mcap").stat().st_size
         node.destroy_node()
     rclpy.try_shutdown(context=ctx)
-    return node_wall, size, write_seconds
+    return node_wall, size, write_seconds, in_core[0]
 
 
 def node_overhead(quick: bool) -> None:
@@ -135,25 +151,33 @@ def node_overhead(quick: bool) -> None:
 
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "OFF")
     duration = 300.0 if quick else 1800.0
+    repeat = 1 if quick else 3  # the fastest of 3 node runs and of 3 core runs: on a shared machine one run is noise
     for ne, every in ((2, 1), (10, 1), (32, 1), (32, 2), (32, 4)):  # the first run only loads compiled code
-        node_wall, size, write_seconds = _node_run(ne, duration, every)
-        cfg = SimulationConfig().replace(discretization={"num_elements": ne}, scenario={"duration": duration})
-        sim = Simulation(cfg)
-        start = time.perf_counter()
-        for k in range(1, int(duration) + 1):
-            sim.advance(float(k))
-        core_wall = time.perf_counter() - start
+        runs = [_node_run(ne, duration, every) for _ in range(1 if ne == 2 else repeat)]
+        node_wall, size, write_seconds, in_core = min(runs)
+        core_wall = min(_core_run(ne, duration) for _ in range(1 if ne == 2 else repeat))
         if ne == 2:
             continue
+        in_run = sorted((wall - core) / wall for wall, _, _, core in runs)[len(runs) // 2]
         row(f"node, logging on, max speed, outputs every {every} s", f"N_e={ne}, {duration:.0f} s", node_wall, None,
-            f"real-time factor {duration / node_wall:.0f}x, log {size / 1e6:.1f} MB")
+            f"real-time factor {duration / node_wall:.0f}x, log {size / 1e6:.1f} MB; outside the core "
+            f"{in_run:.0%} of the run (median)")
         row("core alone, same 1 s steps", f"N_e={ne}, {duration:.0f} s", core_wall, node_wall / core_wall,
             f"node overhead {(node_wall - core_wall) / node_wall:.0%} of node wall time")
         if (ne, every) == (32, 1):
-            library_share(sim, ne, duration, node_wall, write_seconds)
+            library_share(ne, duration, node_wall, write_seconds)
 
 
-def library_share(sim, ne: int, duration: float, node_wall: float, write_seconds: float) -> None:
+def _core_run(ne: int, duration: float) -> float:
+    """Wall time (s) of the core alone advancing by the node's 1 s steps."""
+    sim = Simulation(SimulationConfig().replace(discretization={"num_elements": ne}, scenario={"duration": duration}))
+    start = time.perf_counter()
+    for k in range(1, int(duration) + 1):
+        sim.advance(float(k))
+    return time.perf_counter() - start
+
+
+def library_share(ne: int, duration: float, node_wall: float, write_seconds: float) -> None:
     """The node's hand-written pieces against the libraries, as shares of its wall time (same run, same samples).
 
     Serializing each sample with rclpy/rosbags instead of edt_ros/cdr.py (measured
@@ -166,6 +190,8 @@ def library_share(sim, ne: int, duration: float, node_wall: float, write_seconds
     import edt_ros.mcap_log
 
     samples = int(duration) + 1
+    sim = Simulation(SimulationConfig().replace(discretization={"num_elements": ne}))
+    sim.advance(60.0)
     s = np.linspace(0.0, sim.model.L, ne + 1)
     cost = per_sample_us(sim.model, s, sim.y)
     extra = (cost["libraries"] - cost["in_place"]) * 1e-6 * samples
@@ -175,7 +201,7 @@ def library_share(sim, ne: int, duration: float, node_wall: float, write_seconds
         f"would add {extra:.2f} s = {extra / node_wall:.0%} of the node's wall time")
     edt_ros.mcap_log.DEFAULT_WRITER = "mcap"
     try:
-        mcap_wall, _, mcap_seconds = _node_run(ne, duration, 1)
+        mcap_wall, _, mcap_seconds, _ = min(_node_run(ne, duration, 1) for _ in range(3))
     finally:
         edt_ros.mcap_log.DEFAULT_WRITER = "chunked"
     row("time in the log writer, ChunkedWriter", f"N_e={ne}, {duration:.0f} s", write_seconds, None,
