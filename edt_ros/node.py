@@ -169,8 +169,10 @@ class EDTSimNode(Node):
         r = self.runner
         messages = self._outputs.serialize(t, self.sim.y, self.sim.current, r.commanded)
         for (pub, _), data in zip(self._sample_out, messages, strict=True):
-            if pub is not None:
-                pub.publish(data)  # serialized once, for the wire and for the log
+            # Serialized once, for the wire and for the log. Every topic is volatile, so a message
+            # published with no subscription matched reaches no one: skip the call (1 µs against 2-5 µs).
+            if pub is not None and pub.get_subscription_count():
+                pub.publish(data)
         if self.log is not None:
             self.log.write_serialized_many(zip(self._sample_topics, messages, strict=True), r.log_time_ns(t))
         # diagnostics at about 1 Hz of wall time (the ROS convention), and at the end of a run
