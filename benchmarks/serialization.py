@@ -71,7 +71,6 @@ def _library_sample(messages, store, t: float, y: np.ndarray) -> list:
 
     from edt_dynamics import state as S
     from edt_ros import convert as C
-    from edt_ros import scene
 
     sample = messages._sampler(y)
     s = messages._sampler.s
@@ -82,11 +81,10 @@ def _library_sample(messages, store, t: float, y: np.ndarray) -> list:
                C.named(t, C.JOINT_NAMES["orbit"], y[S.ORBIT]), C.named(t, C.JOINT_NAMES["current"], [0.0, 0.0]),
                C.named(t, C.JOINT_NAMES["tip"], [0.0], [0.0])]
     out = [serialize_message(m) for m in objects]
-    P_A = g.attachment_point(sample.r_A_N, sample.quat_A)
-    cm = g.centre_of_mass(sample.r_A_N, sample.r_B_N, P_A, sample.points_rel_N)
-    colours = np.zeros((s.size, 4), np.float32)
-    scene.tension_colours(sample.tension, messages.tension_max, colours)
-    tf, markers = _rosbags_scene(store, t, sample, P_A, cm, scene.orbital_frame_quat(y[S.ORBIT]), colours)
+    poses, points, colours = np.zeros((4, 7)), np.zeros((s.size, 3)), np.zeros((s.size, 4), np.float32)
+    g.fill(sample, y[S.ORBIT], messages.tension_max, poses, points, colours)  # the numbers; the messages below
+    x, y_, z, w = poses[3, 3:]
+    tf, markers = _rosbags_scene(store, t, sample, poses[2, :3], poses[3, :3], (w, x, y_, z), colours)
     out += [store.serialize_cdr(tf, "tf2_msgs/msg/TFMessage"),
             store.serialize_cdr(markers, "visualization_msgs/msg/MarkerArray")]
     return out

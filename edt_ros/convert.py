@@ -138,7 +138,7 @@ class SampleMessages:
     s_points
         Arc lengths of the tether sample points (m).
     tension_max
-        Tension (N) drawn red in the tether marker (:func:`edt_ros.scene.tension_colours`).
+        Tension (N) drawn red in the tether marker (colour scale: :mod:`edt_ros.scene`).
 
     Attributes
     ----------
@@ -183,8 +183,6 @@ class SampleMessages:
         m["pose0"][3:] = (0.0, 0.0, 0.0, 1.0)  # the line strip's points are in eci axes, from P_A
         m["scale0"][0] = length / 400.0  # line width: visible when the whole tether is in view
         m["color0"][:] = (1.0, 1.0, 1.0, 1.0)  # unused by viewers when per-point colours are given
-        m["colors0"][:, 1] = 0.2  # green and alpha of the tension scale (scene.tension_colours)
-        m["colors0"][:, 3] = 1.0
         for k, (box, colour) in enumerate(zip(self._geometry.boxes, scene.BODY_COLOURS, strict=True), start=1):
             m[f"scale{k}"][:] = box
             m[f"color{k}"][:] = colour

@@ -15,8 +15,8 @@ Frames (all published on ``/tf`` as children of ``eci``)
 Markers (``~/markers``, frame ``eci``, float64 positions)
 
 - id 0, line strip: the tether through its sample points, each point coloured
-  by its tension with :func:`tension_colours` (blue 0 N -> red at
-  ``tension_max``; grey where slack, tension <= 0).
+  by its tension (blue 0 N -> red at ``tension_max``, linear; grey where
+  slack, tension <= 0; see :func:`_fill`).
 - ids 1, 2, boxes: bodies A and B with their attitude, sized as the uniform box
   with the body's mass and principal inertias (:func:`equivalent_box`).
 """
@@ -37,8 +37,6 @@ FRAME_CM = "edt_cm"
 #: (parent, child) of each transform in ``/tf``, in message order.
 TRANSFORMS = ((FRAME_ECI, FRAME_BODY_A), (FRAME_ECI, FRAME_BODY_B), (FRAME_ECI, FRAME_TETHER), (FRAME_ECI, FRAME_CM))
 
-#: Colour (r, g, b, a) of slack tether points.
-SLACK = (0.5, 0.5, 0.5, 1.0)
 BODY_COLOURS = ((0.8, 0.8, 0.85, 1.0), (0.95, 0.75, 0.2, 1.0))
 
 
@@ -53,67 +51,19 @@ def equivalent_box(mass: float, inertia: tuple[float, float, float]) -> np.ndarr
     return np.sqrt(np.maximum(squares, 0.0))
 
 
-def tension_colours(tension: np.ndarray, tension_max: float, out: np.ndarray) -> None:
-    """RGBA (float32, into ``out`` of shape (n, 4)) of each tension (N): blue at 0, red at ``tension_max``.
-
-    Linear in between, clipped above; slack points (tension <= 0) are grey.
-    Green and alpha are not written here: set them once (0.2 and 1).
-    """
-    red = out[:, 0]
-    np.clip(tension * (1.0 / tension_max), 0.0, 1.0, out=red, casting="unsafe")
-    np.subtract(1.0, red, out=out[:, 2])
-    slack = tension <= 0.0
-    if slack.any():  # rare: skip the masked write in the usual taut case
-        out[slack, 0:3] = SLACK[:3]
-        out[~slack, 1] = 0.2
-
-
-# Quaternions below are scalar-first tuples of floats: for 4-vectors plain float
-# arithmetic is several times faster than numpy (np.cross alone costs ~10 µs).
-
-def _quat_axis(axis: int, angle: float) -> tuple[float, float, float, float]:
-    """Scalar-first quaternion of a rotation by ``angle`` (rad) about coordinate axis ``axis``."""
-    q = [math.cos(angle / 2), 0.0, 0.0, 0.0]
-    q[1 + axis] = math.sin(angle / 2)
-    return tuple(q)
-
-
-def quat_multiply(p, q) -> tuple[float, float, float, float]:
-    """Hamilton product of scalar-first quaternions (rotation q, then p)."""
-    w1, x1, y1, z1 = p
-    w2, x2, y2, z2 = q
-    return (w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2)
-
-
-def rotate(q, v) -> tuple[float, float, float]:
-    """``v`` rotated by the unit scalar-first quaternion ``q`` (body components -> frame components)."""
-    w, x, y, z = (float(c) for c in q)
-    vx, vy, vz = (float(c) for c in v)
-    tx, ty, tz = 2.0 * (y * vz - z * vy), 2.0 * (z * vx - x * vz), 2.0 * (x * vy - y * vx)  # t = 2 u x v
-    return (vx + w * tx + (y * tz - z * ty), vy + w * ty + (z * tx - x * tz), vz + w * tz + (x * ty - y * tx))
-
-
-def orbital_frame_quat(elements) -> tuple[float, float, float, float]:
-    """Scalar-first quaternion local orbital frame -> eci for elements (a, e, RAAN, i, omega, nu), angles in rad.
-
-    The 3-1-3 rotation RAAN, inclination, argument of latitude (omega + nu): its
-    axes are radial, along-track and orbit normal.
-    """
-    _, _, raan, inc, argp, nu = (float(c) for c in elements)
-    return quat_multiply(quat_multiply(_quat_axis(2, raan), _quat_axis(0, inc)), _quat_axis(2, argp + nu))
-
-
 @njit(cache=True, nogil=True)
 def _fill(r_A, q_A, r_B, q_B, points_rel, tension, elements, attachment_A, w_A, w_B, w_points, inv_tension_max,
-          poses, points_out, colours_out):  # pragma: no cover - compiled (the Python twins above are tested)
+          poses, points_out, colours_out):  # pragma: no cover - compiled; tests/test_cdr.py checks its output
     """Everything of the scene that moves, in one compiled call (numpy calls cost ~1 µs each here).
 
     ``poses`` (4, 7) gets the poses (x, y, z, qx, qy, qz, qw) of body A, body B,
     P_A (identity rotation) and the centre of mass (orbital frame); ``points_out``
-    (n, 3) the points relative to P_A; ``colours_out`` (n, 4) the tension colours.
-    The same formulas as :func:`rotate`, :func:`orbital_frame_quat`,
-    :func:`tension_colours` and :meth:`Geometry.centre_of_mass`.
+    (n, 3) the points relative to P_A; ``colours_out`` (n, 4) the tension colours
+    (red = min(tension / tension_max, 1), green 0.2, blue = 1 - red, alpha 1;
+    grey (0.5, 0.5, 0.5) where tension <= 0). P_A = r_A + q_A p_A q_A*; the
+    centre of mass weights the bodies by their masses and the tether points by
+    trapezoid weights of the tether's mass; the orbital frame is the 3-1-3
+    rotation RAAN, inclination, argument of latitude (omega + nu).
     """
     w, x, y, z = q_A[0], q_A[1], q_A[2], q_A[3]
     vx, vy, vz = attachment_A[0], attachment_A[1], attachment_A[2]
@@ -187,12 +137,3 @@ class Geometry:
         _fill(sample.r_A_N, sample.quat_A, sample.r_B_N, sample.quat_B, sample.points_rel_N, sample.tension,
               elements, self.attachment_A, self._w_A, self._w_B, self._w_points, 1.0 / tension_max,
               poses, points, colours)
-
-    def attachment_point(self, r_A_N: np.ndarray, quat_A: np.ndarray) -> np.ndarray:
-        """P_A in eci (m)."""
-        return r_A_N + rotate(quat_A, self.attachment_A)  # ndarray + tuple -> ndarray
-
-    def centre_of_mass(self, r_A_N, r_B_N, P_A_N, points_rel_N) -> np.ndarray:
-        """Centre of mass of bodies and tether in eci (m); ``points_rel_N`` (3, n) relative to P_A."""
-        tether = self._w_points.sum() * P_A_N + points_rel_N @ self._w_points
-        return self._w_A * r_A_N + self._w_B * r_B_N + tether

@@ -231,7 +231,7 @@ def test_scene_messages_against_rosbags_and_the_core():
     from edt_dynamics.parameters import SimulationConfig
     from edt_dynamics.simulation import Simulation
     from edt_ros import convert as C
-    from edt_ros import scene
+    from edt_ros.analyze.scene_figure import _quat_matrix
 
     sim = Simulation(SimulationConfig().replace(discretization={"num_elements": 8}))
     y = sim.advance(120.0)
@@ -264,8 +264,8 @@ def test_scene_messages_against_rosbags_and_the_core():
     # a display frame: the trapezoid over 9 points of a bowed 20 km tether is 0.12 m off here
     np.testing.assert_allclose(vec(frames["edt_cm"].transform.translation), cm, rtol=0, atol=0.5)
     q = frames["edt_cm"].transform.rotation
-    x_axis = scene.rotate((q.w, q.x, q.y, q.z), (1.0, 0.0, 0.0))
-    z_axis = scene.rotate((q.w, q.x, q.y, q.z), (0.0, 0.0, 1.0))
+    R = _quat_matrix(q.x, q.y, q.z, q.w)  # the reader's conversion (edt_ros.analyze.scene_figure)
+    x_axis, z_axis = R[:, 0], R[:, 2]
     normal = np.cross(snap.r_A_N, snap.v_A_N)
     assert np.dot(x_axis, cm / np.linalg.norm(cm)) > 1 - 1e-6  # radial (to the attitude's few µrad)
     assert np.dot(z_axis, normal / np.linalg.norm(normal)) > 1 - 1e-6
@@ -288,9 +288,19 @@ def test_scene_messages_against_rosbags_and_the_core():
 
 
 def test_tension_colours_grey_where_slack():
+    """The compiled scene fill's colour scale on tensions below, at and above the scale, and slack."""
+    from types import SimpleNamespace
+
+    from edt_dynamics.parameters import SimulationConfig
     from edt_ros import scene
 
-    out = np.zeros((4, 4), np.float32)
-    out[:, 1], out[:, 3] = 0.2, 1.0
-    scene.tension_colours(np.array([-1.0, 0.0, 5.0, 20.0]), 10.0, out)
+    s = np.linspace(0.0, 20_000.0, 4)
+    g = scene.Geometry(SimulationConfig(), s)
+    sample = SimpleNamespace(r_A_N=np.array([7e6, 0.0, 0.0]), quat_A=np.array([1.0, 0, 0, 0]),
+                             r_B_N=np.array([7.02e6, 0.0, 0.0]), quat_B=np.array([1.0, 0, 0, 0]),
+                             points_rel_N=np.zeros((3, 4)), tension=np.array([-1.0, 0.0, 5.0, 20.0]))
+    poses, points, out = np.zeros((4, 7)), np.zeros((4, 3)), np.zeros((4, 4), np.float32)
+    g.fill(sample, np.array([7e6, 0.0, 0.0, 0.0, 0.0, 0.0]), 10.0, poses, points, out)
     np.testing.assert_allclose(out, [[0.5, 0.5, 0.5, 1], [0.5, 0.5, 0.5, 1], [0.5, 0.2, 0.5, 1], [1, 0.2, 0, 1]])
+    np.testing.assert_allclose(poses[2], [7e6, 0, 1.0, 0, 0, 0, 1])  # P_A = r_A + p_A (attachment (0, 0, 1) m)
+    np.testing.assert_allclose(poses[3, 3:], [0, 0, 0, 1], atol=1e-15)  # elements all 0: orbital frame = eci
