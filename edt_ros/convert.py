@@ -262,3 +262,24 @@ def health_status(health) -> tuple:
         values.update({k: f"{v:.6g}" for k, v in last.values.items()})
     values.update({f"first_{k}_s": f"{v:.6f}" for k, v in health.first.items()})
     return ("edt_sim: physics", HEALTH_LEVELS[level], message, values)
+
+
+def node_diagnostics(t: float, runner) -> DiagnosticArray:
+    """The node's ``/diagnostics`` at sim time ``t`` from its :class:`edt_ros.runner.Runner`.
+
+    ``edt_sim: integrator``: OK running, WARN after a command timeout, ERROR with
+    the last error (``paused`` when paused without one); integrator work, the
+    achieved real-time factor, the command counters. ``edt_sim: physics``:
+    :func:`health_status`.
+    """
+    r, sim = runner, runner.sim
+    work = sim.integrator.work
+    level = ERROR if r.last_error else (WARN if r.timed_out else OK)
+    message = r.last_error or ("command timeout: safe current" if r.timed_out else "running")
+    if r.paused and not r.last_error:
+        message = "paused"
+    values = dict(sim_time_s=f"{t:.6f}", real_time_factor=f"{r.achieved_rtf():.1f}",
+                  steps=work.nsteps, residual_evaluations=work.nfev, jacobians=work.njev,
+                  restarts=work.nrestarts, current_applied_A=sim.current, **{
+                      f"commands_{k}": v for k, v in r.counters.items()}, last_error=r.last_error)
+    return diagnostics(t, "edt_sim: integrator", level, message, values, more=(health_status(sim.health),))

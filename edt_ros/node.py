@@ -7,29 +7,25 @@ and parameters are listed in the README (names, types and QoS: :mod:`edt_ros.top
 
 from __future__ import annotations
 
-import datetime as _dt
 import math
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import rclpy
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.serialization import serialize_message
 from std_msgs.msg import Float64
 from std_srvs.srv import SetBool, Trigger
 
-from edt_dynamics.config import dump_config
 from edt_dynamics.parameters import ParameterError
 
-from . import __version__
 from . import convert as C
-from .params import NODE_SECTION, RUNTIME_CHANGEABLE, NodeParameters, declarations, split, usage, wants_help
+from .node_log import open_node_log, write_segment_record
+from .params import NODE_SECTION, RUNTIME_CHANGEABLE, NodeParameters, declarations, read_parameters, usage, wants_help
 from .runner import Runner
 from .topics import BY_KEY, TOPICS, message_class, qos_profile, qos_yaml
 
@@ -41,8 +37,10 @@ class EDTSimNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
-        self.config, settings = self._read_parameters()
-        self.log = self._open_log(settings) if settings.log else None  # before the model: fail early on a bad path
+        self.config, settings = read_parameters(self)
+        # the log before the model: fail early on a bad path
+        self.log, self.log_path = open_node_log(self.get_fully_qualified_name(), self.config, settings) \
+            if settings.log else (None, "")
         self.runner = Runner(self.config, settings)
         self._s_points = self._cloud_points(settings)
         self._new_outputs()
@@ -71,20 +69,6 @@ class EDTSimNode(Node):
     log_path = ""
 
     # ---------------------------------------------------------------- set-up
-    def _read_parameters(self):
-        try:
-            for name, default, descriptor in declarations():
-                self.declare_parameter(name, default, descriptor)
-        except (InvalidParameterValueException, InvalidParameterTypeException) as err:
-            name = _param_name(err)
-            raise ParameterError(name, f": {str(err).removesuffix(': ' + name)}") from None
-        config, settings = split({name: self.get_parameter(name).value for name, _, _ in declarations()})
-        if settings.mms != "none" and config.tether.slack:
-            # the manufactured forcing is built on eq. (20) as written
-            self.get_logger().warning("MMS mode: tether.slack set to false (the paper's tension law)")
-            config = config.replace(tether={"slack": False})
-        return config, settings
-
     def _make_io(self) -> None:
         """Publishers of every output topic (edt_ros.topics) whose message package is installed, the inputs."""
         self.topic = {t.key: self.resolve_topic_name(t.name) for t in TOPICS}
@@ -110,28 +94,9 @@ class EDTSimNode(Node):
         default = d.num_elements + 1 if d.method == "fem" else 4 * max(d.transverse_modes, d.longitudinal_modes) + 1
         return np.linspace(0.0, self.config.tether.length, settings.tether_points or default)
 
-    def _open_log(self, settings):
-        from .mcap_log import McapLog
-
-        path = Path(settings.log_path) if settings.log_path else Path("results") / (
-            "edt_sim_" + _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%dT%H%M%SZ") + ".mcap")
-        path.parent.mkdir(parents=True, exist_ok=True)
-        log = McapLog(path, metadata={
-            "edt_sim": {"version": __version__, "node": self.get_fully_qualified_name()},
-            "config": {"yaml": dump_config(self.config)},
-            "node_settings": {k: str(v) for k, v in vars(settings).items()},
-            "mms": {"solution": settings.mms},
-        })
-        self.log_path = str(path)
-        return log
-
     def _log_segment(self, reason: str) -> None:
-        """A ``segment_<k>`` metadata record: where segment k's log time starts (edt_ros.analyze.segments)."""
         if self.log is not None:
-            r = self.runner
-            self.log.add_metadata(f"segment_{r.resets}", {
-                "index": str(r.resets), "log_time_start_ns": str(r.segment_start_ns), "reason": reason,
-                "wall_time_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")})
+            write_segment_record(self.log, self.runner, reason)
 
     @staticmethod
     def _period(settings) -> float:
@@ -183,20 +148,11 @@ class EDTSimNode(Node):
             self._last_flush = time.monotonic()
 
     def _publish_diagnostics(self, t: float) -> None:
-        r, work = self.runner, self.sim.integrator.work
-        level = C.ERROR if r.last_error else (C.WARN if r.timed_out else C.OK)
-        message = r.last_error or ("command timeout: safe current" if r.timed_out else "running")
-        if r.paused and not r.last_error:
-            message = "paused"
-        values = dict(sim_time_s=f"{t:.6f}", real_time_factor=f"{r.achieved_rtf():.1f}",
-                      steps=work.nsteps, residual_evaluations=work.nfev, jacobians=work.njev,
-                      restarts=work.nrestarts, current_applied_A=self.sim.current, **{
-                          f"commands_{k}": v for k, v in r.counters.items()}, last_error=r.last_error)
-        msg = C.diagnostics(t, "edt_sim: integrator", level, message, values, more=(C.health_status(self.sim.health),))
+        msg = C.node_diagnostics(t, self.runner)
         data = serialize_message(msg)  # once, for the wire and for the log
         self.pub["diagnostics"].publish(data)
         if self.log is not None:
-            self.log.write_serialized(self.topic["diagnostics"], data, r.log_time_ns(t))
+            self.log.write_serialized(self.topic["diagnostics"], data, self.runner.log_time_ns(t))
         self._last_diag = time.monotonic()
 
     # ---------------------------------------------------------------- inputs
@@ -259,14 +215,6 @@ class EDTSimNode(Node):
             self.log.close()
             self.get_logger().info(f"log written: {self.log_path}")
             self.log = None
-
-
-def _param_name(err: Exception) -> str:
-    text = str(err)
-    for name, _, _ in declarations():
-        if name in text:
-            return name
-    return "parameter"
 
 
 def main(argv: list[str] | None = None) -> int:

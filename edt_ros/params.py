@@ -142,3 +142,38 @@ def usage(program: str, doc: str, params: list[tuple[str, object, str]]) -> str:
              "parameters:"]
     lines += [f"  {name} = {default!r}: {text}" for name, default, text in params]
     return "\n".join(lines)
+
+
+def _param_name(err: Exception) -> str:
+    """The declared parameter an rclpy exception is about (its text names it), or "parameter"."""
+    text = str(err)
+    for name, _, _ in declarations():
+        if name in text:
+            return name
+    return "parameter"
+
+
+def read_parameters(node) -> tuple[SimulationConfig, NodeParameters]:
+    """Declare every parameter on the rclpy ``node``, read them back, validate (see :func:`split`).
+
+    In MMS mode the tether law is the paper's (``tether.slack`` false): the
+    manufactured forcing is built on eq. (20) as written; a warning says so.
+
+    Raises
+    ------
+    ParameterError
+        Naming the parameter and its allowed range (also for rclpy's own type/range errors).
+    """
+    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+
+    try:
+        for name, default, descriptor in declarations():
+            node.declare_parameter(name, default, descriptor)
+    except (InvalidParameterValueException, InvalidParameterTypeException) as err:
+        name = _param_name(err)
+        raise ParameterError(name, f": {str(err).removesuffix(': ' + name)}") from None
+    config, settings = split({name: node.get_parameter(name).value for name, _, _ in declarations()})
+    if settings.mms != "none" and config.tether.slack:
+        node.get_logger().warning("MMS mode: tether.slack set to false (the paper's tension law)")
+        config = config.replace(tether={"slack": False})
+    return config, settings
