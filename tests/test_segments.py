@@ -88,3 +88,34 @@ def test_a_log_without_segment_records_is_one_segment():
     assert [s.index for s in segments_of({"segment_1": {"index": "1", "log_time_start_ns": "9"},
                                           "segment_0": {"index": "0", "log_time_start_ns": "0"},
                                           "segment_2": {"index": "x"}})] == [0, 1]
+
+
+def test_a_log_from_before_segments_gets_no_mixed_figures(reset_log, tmp_path, capsys):
+    """Rewrite the reset log as the old node did (log time from 0 again, no segment records): no figures."""
+    from mcap.reader import make_reader
+    from mcap.writer import Writer
+
+    from edt_ros.analyze.cli import main
+
+    path, _, _ = reset_log
+    old = tmp_path / "old.mcap"
+    with open(path, "rb") as f, open(old, "wb") as out:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        start1 = int({m.name: m.metadata for m in reader.iter_metadata()}["segment_1"]["log_time_start_ns"])
+        w = Writer(out)
+        w.start(profile="ros2")
+        ids = {sid: w.register_schema(s.name, s.encoding, s.data) for sid, s in summary.schemas.items()}
+        chans = {cid: w.register_channel(c.topic, c.message_encoding, ids[c.schema_id], dict(c.metadata))
+                 for cid, c in summary.channels.items()}
+        for m in reader.iter_metadata():
+            if not m.name.startswith("segment_"):
+                w.add_metadata(m.name, dict(m.metadata))
+        for _, ch, msg in reader.iter_messages(log_time_order=False):
+            t = msg.log_time - start1 if msg.log_time >= start1 else msg.log_time  # the old rewind
+            w.add_message(chans[ch.id], t, msg.data, t, msg.sequence)
+        w.finish()
+    out_dir = tmp_path / "analysis"
+    assert main([str(old), "--out", str(out_dir), "--no-progress"]) == 0
+    assert not list(out_dir.glob("*.png"))
+    assert "reset(s) in a log written before segment records" in capsys.readouterr().out

@@ -109,6 +109,7 @@ def analyze_log(log: str | Path, out_dir: str | Path, progress: bool | None = No
 def _analyze_part(history: Any, out_dir: Path, recovered: dict[str, Any] | None = None) -> dict[str, Any]:
     """Summary and figures of one history (a whole log or one of its segments) into ``out_dir``."""
     from .plots import write_plots
+    from .segments import overlapping_resets
     from .summary import summarize
 
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -120,7 +121,12 @@ def _analyze_part(history: Any, out_dir: Path, recovered: dict[str, Any] | None 
     if recovered is not None:
         summary["recovered"] = recovered
         summary["recovered"]["reason"] = history.metadata.get("recovery", {}).get("reason", "")
-    written, skipped = write_plots(history, out_dir)
+    resets = overlapping_resets(history.metadata)
+    if resets:  # the runs interleave in time: no figure rather than one that mixes them
+        written, skipped = [], [f"{resets} reset(s) in a log written before segment records: the runs share "
+                                "log times, so no figures are drawn and the summary mixes the runs"]
+    else:
+        written, skipped = write_plots(history, out_dir)
     summary["plots"] = written
     summary["warnings"] = summary.get("warnings", []) + skipped
     if history.segment is not None:

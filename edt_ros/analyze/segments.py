@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Segment", "segments_of", "split_segments"]
+__all__ = ["Segment", "overlapping_resets", "segments_of", "split_segments"]
 
 _SERIES = ("orbit", "libration", "body_a", "body_b", "tether", "current", "commands", "tip")
 
@@ -61,18 +61,21 @@ def _cut_samples(samples: list, lo: int, hi: int) -> list:
     return [dataclasses.replace(d, t_ns=d.t_ns - lo) for d in samples if lo <= d.t_ns < hi]
 
 
-def split_segments(history) -> list:
-    """One :class:`RunHistory` per segment of ``history`` (``[history]`` itself when there is one).
+def overlapping_resets(metadata: dict[str, dict[str, str]]) -> int:
+    """Resets of a log written before segment records: their runs share log times (0 for any other log).
 
-    A log written before segments existed may still run backwards in time at a
-    reset: it stays one history, with a warning saying so.
+    Such a node wrote ``health_before_reset_<k>`` at each reset and restarted log
+    time at 0, so the runs cannot be told apart by time.
     """
+    if any(name.startswith("segment_") for name in metadata):
+        return 0
+    return sum(name.startswith("health_before_reset_") for name in metadata)
+
+
+def split_segments(history) -> list:
+    """One :class:`RunHistory` per segment of ``history`` (``[history]`` itself when there is one)."""
     segments = segments_of(history.metadata)
     if len(segments) == 1:
-        t = history.state_times_ns
-        if t.size > 1 and np.any(np.diff(t) < 0):
-            history.warnings.append("log time runs backwards (a reset in a log without segment records); "
-                                    "the figures overlay the runs")
         return [history]
     bounds = [s.start_ns for s in segments[1:]] + [np.iinfo(np.int64).max]
     out = []
