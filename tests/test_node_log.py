@@ -66,6 +66,15 @@ def test_log_round_trips_through_rosbags_and_mcap_ros2(tmp_path, rclpy_module):
             by_topic.setdefault(channel.topic, []).append(msg)
     assert len(by_topic["/edt_sim/tether/points"]) == 13
     assert by_topic["/edt_sim/tether/points"][-1].width == 5
+    # every schema embedded in the log follows rosbag2's definition rules (what Foxglove's parser needs)
+    from test_mcap_log import check_rosbag2_rules
+
+    with open(log, "rb") as f:
+        summary = make_reader(f).get_summary()
+    assert {s.name for s in summary.schemas.values()} >= {"tf2_msgs/msg/TFMessage", "visualization_msgs/msg/MarkerArray"}
+    for schema in summary.schemas.values():
+        assert schema.encoding == "ros2msg"
+        check_rosbag2_rules(schema.name, schema.data.decode())
     # configuration in the metadata record
     with open(log, "rb") as f:
         meta = {m.name: m.metadata for m in make_reader(f).iter_metadata()}
