@@ -1,7 +1,9 @@
 """Serialized (CDR) form of the node's fixed-layout messages, refilled in place every sample.
 
 Building an rclpy message and calling ``serialize_message`` costs 5-20 µs per
-message, most of the node's overhead at eight messages per simulated second.
+message (rosbags' ``serialize_cdr`` for ``/tf`` and ``~/markers`` more): for
+the ten messages of a sample 0.37-1.0 ms against 0.03-0.07 ms here, which
+would add 32-104 % to the node's wall time (``benchmarks/bench.py``).
 But the layout of these messages never changes during a run: the frame ids,
 JointState names and cloud size are fixed, only the stamp and the float64
 values move. So each message is laid out once into a buffer (CDR, as
@@ -14,7 +16,9 @@ buffer out as ``bytes`` (what ``Publisher.publish`` and the log take).
 The bytes equal ``serialize_message`` of the same message except in the
 alignment padding, which the rmw leaves uninitialised (it holds whatever was on
 the heap) and this module writes as zeros, as rosbags and mcap-ros2-support do
-(tests/test_cdr.py checks both, for every message type here).
+(tests/test_cdr.py checks both, for every message type here). ``/tf`` and
+``~/markers`` have no rclpy type here (no tf2_msgs wheel): their bytes equal
+rosbags' ``serialize_cdr`` of the messages rosbags decodes from them.
 """
 
 from __future__ import annotations

@@ -1,10 +1,12 @@
 """A chunked MCAP writer with a cheap message path, writing the file ``mcap.writer.Writer`` writes.
 
 mcap's ``Writer`` spends about 3 µs of Python on every message (a ``Message``
-dataclass, statistics, a ``BytesIO`` record builder with a seek per record);
-at eight messages per simulated second that was a fifth of the node's
-overhead. :class:`ChunkedWriter` appends each message record to the open chunk
-with one ``struct.pack`` and writes every other record with mcap's own record
+dataclass, statistics, a ``BytesIO`` record builder with a seek per record):
+in the node at N_e = 32 with ten messages per output sample it took 11-13 %
+of the wall time against 5 % for this writer (``benchmarks/bench.py``
+measures both in one run; ``McapLog(writer="mcap")`` uses mcap's).
+:class:`ChunkedWriter` appends each message record to the open chunk with one
+``struct.pack`` and writes every other record with mcap's own record
 classes, in the order and with the options of ``Writer``'s defaults: chunks
 (schemas and channels go into the chunk being filled, as there), message
 indexes after each chunk, then at the end a data end record, a summary
