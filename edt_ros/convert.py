@@ -10,6 +10,7 @@ as rclpy objects: they define the content the serialized form must match
 - ``edt_tether``: origin at the tether attachment point P_A, axes parallel to
   ``eci``; the tether cloud is expressed there (float64 fields, so positions
   keep sub-millimetre precision whatever the orbit radius).
+- ``body_a``, ``body_b``, ``edt_cm`` and the markers: see :mod:`edt_ros.scene`.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
+from numba import njit
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, PointCloud2, PointField
 from std_msgs.msg import Header
@@ -28,10 +30,8 @@ from std_msgs.msg import Header
 from edt_dynamics import state as S
 from edt_dynamics.diagnostics import Sampler
 
-from . import cdr
-
-FRAME_ECI = "eci"
-FRAME_TETHER = "edt_tether"
+from . import cdr, scene
+from .scene import FRAME_ECI, FRAME_TETHER
 
 #: Per-point fields of ``~/tether/points`` (all FLOAT64).
 CLOUD_FIELDS = ("x", "y", "z", "s", "u", "v", "w", "tension", "strain")
@@ -128,24 +128,40 @@ class SampleMessages:
     The same bytes as ``serialize_message`` of :func:`clock`, :func:`pose`,
     :func:`tether_cloud` and :func:`named` with the same arguments, but built
     in place (see :mod:`edt_ros.cdr`): what changes between samples is written
-    into fixed buffers, the rest is written once here.
+    into fixed buffers, the rest is written once here. ``/tf`` and
+    ``~/markers`` (content: :mod:`edt_ros.scene`) are built the same way.
+
+    Parameters
+    ----------
+    model
+        The run's :class:`edt_dynamics.model.EDTModel`.
+    s_points
+        Arc lengths of the tether sample points (m).
+    tension_max
+        Tension (N) drawn red in the tether marker (colour scale: :mod:`edt_ros.scene`).
 
     Attributes
     ----------
     keys : tuple of str
-        The messages in the order :meth:`serialize` returns them: ``clock``,
-        ``pose_a``, ``pose_b``, ``cloud``, then the keys of :data:`JOINT_NAMES`.
+        The messages in the order :meth:`serialize` returns them:
+        :data:`edt_ros.topics.SAMPLE_KEYS`.
     """
 
-    def __init__(self, model, s_points: np.ndarray):
+    def __init__(self, model, s_points: np.ndarray, tension_max: float = 10.0):
         self._sampler = Sampler(model, s_points)
         self._tether, self._q, self._q_dot = model.tether, model.layout.q, model.layout.q_dot
+        self._geometry = scene.Geometry(model.config, self._sampler.s)
+        self.tension_max = tension_max
+        self._poses = np.zeros((4, 7))  # rows: body A, body B, P_A, centre of mass (scene.Geometry.fill)
+        n = self._sampler.s.size
         self._messages = {
             "clock": cdr.clock(),
             "pose_a": cdr.pose_stamped(FRAME_ECI),
             "pose_b": cdr.pose_stamped(FRAME_ECI),
-            "cloud": cdr.point_cloud(FRAME_TETHER, CLOUD_FIELDS, self._sampler.s.size),
+            "cloud": cdr.point_cloud(FRAME_TETHER, CLOUD_FIELDS, n),
             **{key: cdr.joint_state("", names) for key, names in JOINT_NAMES.items()},
+            "markers": cdr.marker_array(FRAME_ECI, "edt", [(cdr.LINE_STRIP, n), (cdr.CUBE, 0), (cdr.CUBE, 0)]),
+            "tf": cdr.tf_message(list(scene.TRANSFORMS)),
         }
         self.keys = tuple(self._messages)
         self._fields = {key: msg.fields for key, msg in self._messages.items()}
@@ -154,33 +170,63 @@ class SampleMessages:
             self._fields[key]["effort"][:] = math.nan
         self._points = self._fields["cloud"]["points"]
         self._points[:, CLOUD_FIELDS.index("s")] = self._sampler.s  # fixed points: written once
+        self._init_markers(model.L)
+        f, m, tf = self._fields, self._fields["markers"], self._fields["tf"]
+        self._dest = (f["pose_a"]["pose"], f["pose_b"]["pose"], self._points, f["libration"]["position"],
+                      f["libration"]["velocity"], f["orbit"]["position"], f["current"]["position"],
+                      f["tip"]["position"], f["tip"]["velocity"], m["pose0"], m["pose1"], m["pose2"],
+                      tf["transform0"], tf["transform1"], tf["transform2"], tf["transform3"])
+
+    def _init_markers(self, length: float) -> None:
+        """The parts of the markers that do not move: orientation of the line, sizes, body colours."""
+        m = self._fields["markers"]
+        m["pose0"][3:] = (0.0, 0.0, 0.0, 1.0)  # the line strip's points are in eci axes, from P_A
+        m["scale0"][0] = length / 400.0  # line width: visible when the whole tether is in view
+        m["color0"][:] = (1.0, 1.0, 1.0, 1.0)  # unused by viewers when per-point colours are given
+        for k, (box, colour) in enumerate(zip(self._geometry.boxes, scene.BODY_COLOURS, strict=True), start=1):
+            m[f"scale{k}"][:] = box
+            m[f"color{k}"][:] = colour
 
     def serialize(self, t: float, y: np.ndarray, applied: float, commanded: float) -> list[bytes]:
         """CDR bytes of every message (in :attr:`keys` order) at time ``t`` (s), for state ``y`` and the currents (A)."""
         sample = self._sampler(y)
-        f = self._fields
-        _set_pose(f["pose_a"]["pose"], sample.r_A_N, sample.quat_A)
-        _set_pose(f["pose_b"]["pose"], sample.r_B_N, sample.quat_B)
-        points = self._points  # columns x y z s u v w tension strain
-        points[:, 0:3] = sample.points_rel_N.T
-        points[:, 4:7] = sample.displacement.T
-        points[:, 7] = sample.tension
-        points[:, 8] = sample.strain
-        f["libration"]["position"][:] = y[S.LIBRATION]
-        f["libration"]["velocity"][:] = y[S.LIBRATION_RATE]
-        f["orbit"]["position"][:] = y[S.ORBIT]
-        f["current"]["position"][:] = (applied, commanded)
-        f["tip"]["position"][0] = self._tether.tip_displacement(y[self._q])  # w(L) = tip . q (AMM: all w modes)
-        f["tip"]["velocity"][0] = self._tether.tip_displacement(y[self._q_dot])
+        poses = self._poses
+        m = self._fields["markers"]
+        self._geometry.fill(sample, y[S.ORBIT], self.tension_max, poses, m["points0"], m["colors0"])
+        # w(L) = tip . q (AMM: all w modes), by the core's own dot product (the bytes must match it)
+        tip = (float(self._tether.tip_displacement(y[self._q])), float(self._tether.tip_displacement(y[self._q_dot])))
+        _write_sample(poses, sample.points_rel_N, sample.displacement, sample.tension, sample.strain,
+                      y[S.LIBRATION_STATE], y[S.ORBIT], applied, commanded, tip[0], tip[1], self._dest)
         sec, nanosec = stamp_parts(t)
         return [msg.to_bytes(sec, nanosec) for msg in self._messages.values()]
 
 
-def _set_pose(pose: np.ndarray, r_N: np.ndarray, quat: np.ndarray) -> None:
-    """Position x, y, z then orientation x, y, z, w of a scalar-first quaternion."""
-    pose[0:3] = r_N
-    pose[3:6] = quat[1:4]
-    pose[6] = quat[0]
+@njit(cache=True, nogil=True)
+def _write_sample(poses, points_rel, displacement, tension, strain, libration, orbit, applied, commanded, tip,
+                  tip_rate, dest):  # pragma: no cover - compiled; test_cdr compares its bytes with rclpy's
+    """Every value of a sample into the messages' buffers, in one compiled call (numpy calls cost ~1 µs each).
+
+    ``poses`` rows: body A, body B, P_A, centre of mass (x y z qx qy qz qw, from
+    :meth:`edt_ros.scene.Geometry.fill`). ``dest``: the views of :attr:`SampleMessages._dest`.
+    """
+    (pose_a, pose_b, cloud, lib_pos, lib_vel, orbit_pos, current_pos, tip_pos, tip_vel,
+     m_pose0, m_pose1, m_pose2, tf0, tf1, tf2, tf3) = dest
+    for k in range(7):
+        pose_a[k], pose_b[k], m_pose1[k], m_pose2[k], m_pose0[k] = (poses[0, k], poses[1, k], poses[0, k],
+                                                                   poses[1, k], poses[2, k])
+        tf0[k], tf1[k], tf2[k], tf3[k] = poses[0, k], poses[1, k], poses[2, k], poses[3, k]
+    for i in range(tension.size):  # cloud columns x y z s u v w tension strain (s is fixed)
+        for j in range(3):
+            cloud[i, j] = points_rel[j, i]
+            cloud[i, 4 + j] = displacement[j, i]
+        cloud[i, 7] = tension[i]
+        cloud[i, 8] = strain[i]
+    lib_pos[0], lib_pos[1], lib_vel[0], lib_vel[1] = libration[0], libration[1], libration[2], libration[3]
+    for k in range(6):
+        orbit_pos[k] = orbit[k]
+    current_pos[0], current_pos[1] = applied, commanded
+    tip_pos[0], tip_vel[0] = tip, tip_rate
+
 
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 
@@ -216,3 +262,24 @@ def health_status(health) -> tuple:
         values.update({k: f"{v:.6g}" for k, v in last.values.items()})
     values.update({f"first_{k}_s": f"{v:.6f}" for k, v in health.first.items()})
     return ("edt_sim: physics", HEALTH_LEVELS[level], message, values)
+
+
+def node_diagnostics(t: float, runner) -> DiagnosticArray:
+    """The node's ``/diagnostics`` at sim time ``t`` from its :class:`edt_ros.runner.Runner`.
+
+    ``edt_sim: integrator``: OK running, WARN after a command timeout, ERROR with
+    the last error (``paused`` when paused without one); integrator work, the
+    achieved real-time factor, the command counters. ``edt_sim: physics``:
+    :func:`health_status`.
+    """
+    r, sim = runner, runner.sim
+    work = sim.integrator.work
+    level = ERROR if r.last_error else (WARN if r.timed_out else OK)
+    message = r.last_error or ("command timeout: safe current" if r.timed_out else "running")
+    if r.paused and not r.last_error:
+        message = "paused"
+    values = dict(sim_time_s=f"{t:.6f}", real_time_factor=f"{r.achieved_rtf():.1f}",
+                  steps=work.nsteps, residual_evaluations=work.nfev, jacobians=work.njev,
+                  restarts=work.nrestarts, current_applied_A=sim.current, **{
+                      f"commands_{k}": v for k, v in r.counters.items()}, last_error=r.last_error)
+    return diagnostics(t, "edt_sim: integrator", level, message, values, more=(health_status(sim.health),))
