@@ -119,16 +119,25 @@ def test_commands_received_are_logged(tmp_path, rclpy_module):
     assert cmds[0] == 0.3 and cmds[1] != cmds[1] and cmds[2] == 2e3  # logged as received, NaN included
 
 
+def _wait_for_samples(log, timeout: float = 90.0) -> None:
+    """Until the log has grown three times after it appeared: samples flushed (about once a second) after the header."""
+    deadline = time.monotonic() + timeout
+    sizes = []
+    while time.monotonic() < deadline and len(set(sizes)) < 4:
+        if log.exists() and log.stat().st_size > 0 and (not sizes or log.stat().st_size != sizes[-1]):
+            sizes.append(log.stat().st_size)
+        time.sleep(0.05)
+    assert len(set(sizes)) >= 4, f"the log did not grow: sizes {sizes}"
+    time.sleep(0.5)
+
+
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_signal_finalises_the_log(tmp_path, rclpy_module, sig):
     from edt_ros.mcap_log import read_log
 
     log = tmp_path / "sig.mcap"
     proc = run_node(tmp_path, log, "scenario.duration:=0.0", "sim.real_time_factor:=50.0", wait=False)
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and not (log.exists() and log.stat().st_size > 2000):
-        time.sleep(0.1)
-    time.sleep(1.0)
+    _wait_for_samples(log)
     proc.send_signal(sig)
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 0, err
@@ -141,10 +150,7 @@ def test_killed_run_leaves_a_recoverable_log(tmp_path, rclpy_module):
 
     log = tmp_path / "killed.mcap"
     proc = run_node(tmp_path, log, "scenario.duration:=0.0", "sim.real_time_factor:=50.0", wait=False)
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and not (log.exists() and log.stat().st_size > 20000):
-        time.sleep(0.1)
-    time.sleep(1.5)  # the node flushes about once a second
+    _wait_for_samples(log)
     proc.kill()
     proc.communicate(timeout=60)
     counts = recover(log, tmp_path / "recovered.mcap")
