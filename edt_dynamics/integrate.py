@@ -3,8 +3,12 @@
 The fast path keeps the mass matrix on the left (``M q'' = f``); the
 Jacobian is built by coloured finite differences on the structural sparsity
 of the residual (:meth:`EDTModel.jacobian_sparsity`) and factored by a
-structured LU that knows the problem's blocks (:mod:`newton_matrix`), which
-IDA calls through :mod:`edt_dynamics.sundials`. The reference path is what one would write first: scipy's
+structured LU that knows the problem's blocks (:mod:`newton_matrix`). IDA
+runs on one of two paths (:func:`ida_path`): scikit-sundae's public API,
+which works wherever scikit-sundae installs (:mod:`edt_dynamics.ida_public`),
+or the direct binding that calls the compiled residual and solve from C
+(:mod:`edt_dynamics.sundials`), about 3x faster, used only where its guard
+passes. The reference path is what one would write first: scipy's
 ``solve_ivp``-family BDF/Radau on ``y' = F(t, y)`` with a dense
 finite-difference Jacobian.
 
@@ -16,15 +20,22 @@ losing accuracy; :meth:`Integrator.restart` re-initialises at a discontinuity
 
 from __future__ import annotations
 
+import logging
+import os
 import time
 from dataclasses import dataclass, field
+from functools import cache
 
 import numpy as np
 from scipy.integrate import BDF, Radau
 
 from .newton_matrix import NewtonMatrix
-from .residual_callback import repack, residual_table
-from .sundials import IDASolver
+
+_log = logging.getLogger(__name__)
+
+#: environment variable that forces the IDA path: ``public``, ``direct`` or ``auto`` (the default)
+IDA_PATH_ENV = "EDT_IDA_PATH"
+IDA_PATHS = ("auto", "public", "direct")
 
 
 class IntegrationError(RuntimeError):
@@ -95,18 +106,68 @@ class Integrator:
         raise NotImplementedError
 
 
+@cache
+def _direct_path_problem() -> str | None:
+    """Why the direct path cannot run here (None: its guard passed); checked once per process."""
+    try:
+        from .sundials import direct_path_problem
+    except Exception as err:  # noqa: BLE001 - any failure to load the binding means "use the public path"
+        return f"the direct binding does not load ({type(err).__name__}: {err})"
+    return direct_path_problem()
+
+
+@cache
+def _notice(reason: str) -> None:
+    """The one-line notice that the public path runs instead of the direct one (once per reason)."""
+    _log.warning("edt_dynamics: IDA runs through scikit-sundae's public API (portable, slower): %s", reason)
+
+
+def ida_path(requested: str | None = None) -> str:
+    """The IDA path to run: ``"direct"`` or ``"public"``.
+
+    Parameters
+    ----------
+    requested : {"auto", "public", "direct"}, optional
+        Default: the environment variable ``EDT_IDA_PATH``, else ``"auto"``.
+        ``auto`` takes the direct path where its guard passes
+        (:func:`edt_dynamics.sundials.direct_path_problem`: the validated
+        scikit-sundae and SUNDIALS versions, the platform and a self-test),
+        else the public path with a one-line notice; ``direct`` raises
+        :class:`IntegrationError` if the guard fails.
+    """
+    choice = (requested or os.environ.get(IDA_PATH_ENV) or "auto").strip().lower()
+    if choice not in IDA_PATHS:
+        raise ValueError(f"{IDA_PATH_ENV} must be one of {', '.join(IDA_PATHS)}, not {choice!r}")
+    if choice == "public":
+        return "public"
+    problem = _direct_path_problem()
+    if problem is None:
+        return "direct"
+    if choice == "direct":
+        raise IntegrationError(f"the direct IDA path was requested ({IDA_PATH_ENV}=direct) but {problem}")
+    _notice(problem)
+    return "public"
+
+
 class IDAIntegrator(Integrator):
     """SUNDIALS IDA (variable-order BDF) with the structured Newton solve of :mod:`newton_matrix`.
 
     The Jacobian comes from :class:`ColouredJacobian` (coloured finite
     differences on the model's sparsity, reused across steps) and is factored
-    by :class:`NewtonMatrix` when IDA asks for it; IDA calls the compiled
-    solve directly (:mod:`edt_dynamics.sundials`).
+    by :class:`NewtonMatrix` when IDA asks for it. On the direct path IDA
+    calls the compiled residual and solve from C (:mod:`edt_dynamics.sundials`);
+    on the public path (:mod:`edt_dynamics.ida_public`) the structured LU
+    preconditions IDA's GMRES through scikit-sundae's API.
+
+    Parameters
+    ----------
+    path : {"auto", "public", "direct"}, optional
+        Which IDA path (:func:`ida_path`); the one taken is :attr:`path`.
     """
 
     name = "ida"
 
-    def __init__(self, model, rtol: float, atol: float, max_step: float = 0.0):
+    def __init__(self, model, rtol: float, atol: float, max_step: float = 0.0, path: str | None = None):
         super().__init__(model, rtol, atol, max_step)
 
         self.sparsity = model.jacobian_sparsity()
@@ -115,13 +176,28 @@ class IDAIntegrator(Integrator):
         self._njev0 = self.jacobian.n_evaluations  # the model's Jacobian may have served an earlier integrator
         self.newton = NewtonMatrix(self.jacobian.pattern, model.tether.n_q, model.border_coordinates)
         self._J = np.zeros(self.jacobian.pattern.nnz)
-        # IDA calls the compiled residual directly when the model's form allows it (physical or harmonic MMS)
-        self._residual_c = residual_table(model)
-        residual = model.residual if self._residual_c is None else self._residual_c[:2]
-        self._solver = IDASolver(model.layout.size, residual, self._factor, self.newton, rtol, atol,
-                                 max_step, max_num_steps=self.MAX_NUM_STEPS)
+        self.path = ida_path(path)
+        self._residual_c = None
+        self._solver = self._direct_solver() if self.path == "direct" else self._public_solver()
         self._n_rhs0 = model.n_rhs
         self._nsteps0 = self._nres0 = 0
+
+    def _direct_solver(self):
+        from .residual_callback import residual_table
+        from .sundials import IDASolver
+
+        # IDA calls the compiled residual directly when the model's form allows it (physical or harmonic MMS)
+        self._residual_c = residual_table(self.model)
+        residual = self.model.residual if self._residual_c is None else self._residual_c[:2]
+        return IDASolver(self.model.layout.size, residual, self._factor, self.newton, self.rtol, self.atol,
+                         self.max_step, max_num_steps=self.MAX_NUM_STEPS)
+
+    def _public_solver(self):
+        from .ida_public import PublicIDASolver
+
+        return PublicIDASolver(self.model.layout.size, self.model.residual, self.jacobian, self.newton, self.rtol,
+                               self.atol, self.max_step, max_num_steps=self.MAX_NUM_STEPS,
+                               linsolver=os.environ.get("EDT_IDA_LINSOLVER", "gmres"))
 
     #: IDA's limit on the steps of one call (one output interval)
     MAX_NUM_STEPS = 100_000
@@ -146,6 +222,8 @@ class IDAIntegrator(Integrator):
         self._nsteps0 = self.work.nsteps  # IDAReInit zeroes IDA's counters
         self._nres0 += self._ida_residuals()
         if self._residual_c is not None:  # the inputs (current) may have changed
+            from .residual_callback import repack
+
             self._residual_keep = repack(self.model, self._residual_c[1])
         yp = self.model.rhs(t, y)  # consistent y' from the explicit chain
         self._solver.reinit(t, np.asarray(y, dtype=float), yp)
@@ -226,7 +304,7 @@ class ScipyIntegrator(Integrator):
 
 
 def make_integrator(model, method: str, rtol: float, atol: float, max_step: float = 0.0) -> Integrator:
-    """Integrator by name: ``ida``, ``scipy-bdf`` or ``scipy-radau``."""
+    """Integrator by name: ``ida`` (on the path of :func:`ida_path`), ``scipy-bdf`` or ``scipy-radau``."""
     if method == "ida":
         return IDAIntegrator(model, rtol, atol, max_step)
     if method.startswith("scipy-"):

@@ -1,8 +1,11 @@
 """SUNDIALS IDA called directly (ctypes), with the structured Newton solve of :mod:`newton_matrix`.
 
-The SUNDIALS 7.9 libraries are the ones the scikit-sundae wheel bundles
-(``scikit_sundae.libs``), so nothing is installed beyond PyPI. Going past
-scikit-sundae's Python layer buys two things:
+This is the fast path, used only behind a guard (:func:`direct_path_problem`);
+everywhere else IDA runs through scikit-sundae's public API
+(:mod:`edt_dynamics.ida_public`). The SUNDIALS 7.9 libraries are the ones
+the scikit-sundae Linux wheel bundles (``scikit_sundae.libs``), so nothing
+is installed beyond PyPI. Going past scikit-sundae's Python layer buys two
+things (about 3x on an orbit, ``benchmarks/bench.py``):
 
 - a linear solver of our own: IDA sees a custom ``SUNLinearSolver`` whose
   ``solve`` is a compiled C callback (numba ``cfunc``) running
@@ -14,11 +17,23 @@ The residual and the Jacobian stay Python callables (compiled inside), called
 from C through ctypes. The Jacobian callback evaluates J and factors it, so
 the solver's ``setup`` has nothing left to do.
 
-Layout facts relied on (checked at import against the bundled build):
-``sunindextype`` is a 32-bit int and ``sunrealtype`` a double (scikit-sundae
-``c_config.pxi``); a ``SUNLinearSolver`` starts with its ``content``; the ops
-table and its slots are located by creating a dense solver and finding the
-library's own functions in it (:func:`_ops_slots`).
+Facts relied on, those of the validated build (scikit-sundae 1.2.0 with
+SUNDIALS 7.9.0, ``include/sundials/sundials_linearsolver.h`` and
+``nvector_serial.h`` of 7.9.0), each checked against the loaded library by
+the guard before any of them is used:
+
+- ``sunindextype`` is 32-bit (read from the library: what ``N_VSpace``
+  writes) and ``sunrealtype`` a double (``N_VConst`` writes doubles);
+- ``struct _generic_SUNLinearSolver`` is ``{content, python, ops, sunctx}``
+  and the ops table has ``gettype, getid, ..., setup, solve, ..., free`` at
+  :data:`_OPS_SLOTS` (compared with a dense solver the library builds);
+- the serial ``N_Vector`` content is ``{length, own_data, data}``, so the
+  data pointer is its second 8-byte word (:func:`_cpointers.vector_data`);
+- the id of a user-supplied solver, ``SUNLINEARSOLVER_CUSTOM``, is the last
+  entry of ``SUNLinearSolver_ID``: 18 in 7.9 (only reported, never used by IDA).
+
+Then a self-test solves a small linear problem with a known solution through
+this binding (:func:`_self_test`).
 """
 
 from __future__ import annotations
@@ -27,20 +42,35 @@ import ctypes as C
 import glob
 import importlib.util
 import os
+import platform
+import sys
 from functools import cache
 
 import numpy as np
+import scipy.sparse as sp
 from numba import carray, cfunc, types
 
 from ._cpointers import f64_at, i64_at, vector_data, void_as_i64
 from ._jit import ENABLED
 from .newton_matrix import solve as _newton_solve
 
+#: the versions this binding was validated against; any other takes the public path
+VALIDATED_SCIKIT_SUNDAE = "1.2.0"
+VALIDATED_SUNDIALS = "7.9.0"
+#: platforms whose scikit-sundae wheel has the ``scikit_sundae.libs`` folder this binding loads (validated: x86_64)
+VALIDATED_PLATFORMS = (("linux", "x86_64"),)
+
 IDA_NORMAL, IDA_ONE_STEP = 1, 2
 SUNLINEARSOLVER_DIRECT = 0
-SUNLINEARSOLVER_CUSTOM = 13  # SUNLinearSolver_ID enum value of a user solver (only reported)
+SUNLINEARSOLVER_CUSTOM = 18  # SUNLinearSolver_ID of a user-supplied solver in 7.9 (13 is MAGMADENSE)
+#: index of ``ops`` in ``struct _generic_SUNLinearSolver`` {content, python, ops, sunctx} (7.9)
+_OPS_FIELD = 2
+#: slots of the operations set here in ``struct _generic_SUNLinearSolver_Ops`` (7.9)
+_OPS_SLOTS = dict(GetType=0, GetID=1, Initialize=7, Setup=8, Solve=9, Free=15)
+#: bytes of ``sunindextype`` the compiled callbacks assume (checked against the library)
+INDEX_BYTES = 4
 
-_idx = C.c_int  # sunindextype
+_idx = C.c_int32  # sunindextype (INDEX_BYTES)
 _real = C.c_double
 _vp = C.c_void_p
 
@@ -70,6 +100,32 @@ def _declare(lib: C.CDLL, name: str, restype, *argtypes):
     return fn
 
 
+def _index_bytes(core: C.CDLL, nvec: C.CDLL) -> int:
+    """Width of the library's ``sunindextype``: the bytes ``N_VSpace`` writes into a buffer of 0xff.
+
+    ``N_VNew_Serial`` is called with a 64-bit length: on the 64-bit ABIs of
+    :data:`VALIDATED_PLATFORMS` an integer argument travels in a full register,
+    so a 32-bit callee reads the same small value.
+    """
+    ctx = _vp()
+    if core.SUNContext_Create(0, C.byref(ctx)) != 0:
+        raise RuntimeError("SUNContext_Create failed")
+    new = _declare(nvec, "N_VNew_Serial", _vp, C.c_int64, _vp)
+    space = _declare(core, "N_VSpace", None, _vp, C.POINTER(C.c_uint64), C.POINTER(C.c_uint64))
+    v = new(3, ctx)
+    lrw, liw = C.c_uint64(2**64 - 1), C.c_uint64(2**64 - 1)
+    try:
+        space(v, C.byref(lrw), C.byref(liw))  # a serial vector of length 3: lrw = 3, liw = 1
+    finally:
+        _declare(core, "N_VDestroy", None, _vp)(v)
+        core.SUNContext_Free(C.byref(ctx))
+    if (lrw.value, liw.value) == (3, 1):
+        return 8
+    if (lrw.value & 0xFFFFFFFF, liw.value & 0xFFFFFFFF) == (3, 1):
+        return 4
+    raise RuntimeError(f"N_VSpace wrote ({lrw.value:#x}, {liw.value:#x}) for a vector of length 3")
+
+
 class _Lib:
     """The SUNDIALS functions used here, with their C signatures."""
 
@@ -78,6 +134,13 @@ class _Lib:
         dense_m, dense_ls, ida = _load("sunmatrixdense"), _load("sunlinsoldense"), _load("ida")
         self.dense_ls = dense_ls
         d = _declare
+        d(core, "SUNContext_Create", C.c_int, C.c_int, C.POINTER(_vp))
+        d(core, "SUNContext_Free", C.c_int, C.POINTER(_vp))
+        #: bytes of the library's sunindextype (read before any function taking one is called)
+        self.index_bytes = _index_bytes(core, nvec)
+        self.version = self._version(d(core, "SUNDIALSGetVersion", C.c_int, C.c_char_p, C.c_int))
+        if self.index_bytes != INDEX_BYTES:
+            return  # declared with the wrong index type, nothing below may be called: the guard says why
         self.SUNContext_Create = d(core, "SUNContext_Create", C.c_int, C.c_int, C.POINTER(_vp))
         self.SUNContext_Free = d(core, "SUNContext_Free", C.c_int, C.POINTER(_vp))
         self.SUNContext_ClearErrHandlers = d(core, "SUNContext_ClearErrHandlers", C.c_int, _vp)
@@ -105,6 +168,15 @@ class _Lib:
         self.IDAGetReturnFlagName = d(ida, "IDAGetReturnFlagName", C.c_char_p, C.c_long)
         for name in ("IDAGetNumSteps", "IDAGetNumResEvals"):
             setattr(self, name, d(ida, name, C.c_int, _vp, C.POINTER(C.c_long)))
+        self.N_VConst = d(core, "N_VConst", None, _real, _vp)
+
+    @staticmethod
+    def _version(get) -> str:
+        """The library's own version string (``SUNDIALSGetVersion``), e.g. ``"7.9.0"``."""
+        buf = C.create_string_buffer(64)
+        if get(buf, len(buf)) != 0:
+            raise RuntimeError("SUNDIALSGetVersion failed")
+        return buf.value.decode(errors="replace")
 
 
 @cache
@@ -170,40 +242,30 @@ if ENABLED:  # compiled C callbacks; with EDT_NO_JIT=1 the solver uses ctypes ca
         return 0
 
 
-@cache
-def _ops_slots() -> tuple[int, dict[str, int]]:
-    """Where the ops table sits in a ``SUNLinearSolver``, and each operation's slot in it.
-
-    Found by creating a dense solver and looking for the library's own
-    functions, so no struct layout is assumed beyond ``content`` first
-    (SUNDIALS 7.9 has ``{content, python, ops, sunctx}``).
-    """
+def _layout_problem() -> str | None:
+    """Compare the layout facts of the module docstring with objects the library builds (reads only)."""
     L = lib()
     ctx = _vp()
     _check(L.SUNContext_Create(0, C.byref(ctx)), "SUNContext_Create")
-    y = L.N_VNew_Serial(2, ctx)
-    A = L.SUNDenseMatrix(2, 2, ctx)
+    n = 5
+    y = L.N_VNew_Serial(n, ctx)
+    A = L.SUNDenseMatrix(n, n, ctx)
     ls = L.SUNLinSol_Dense(y, A, ctx)
     try:
-        address = {op: C.cast(getattr(L.dense_ls, f"SUNLinSol{op}_Dense"), _vp).value
-                   for op in ("GetType", "GetID", "Initialize", "Setup", "Solve", "Free")}
         fields = C.cast(ls, C.POINTER(_vp))
-        for where in range(1, 4):
-            if not fields[where]:
-                continue
-            ops = C.cast(fields[where], C.POINTER(_vp))
-            table = [ops[k] for k in range(32)]
-            if address["GetType"] in table:
-                break
-        else:
-            raise RuntimeError("no ops table found in a SUNLinearSolver: unexpected SUNDIALS layout")
-        missing = [op for op, a in address.items() if a not in table]
-        if missing or not fields[0]:
-            raise RuntimeError(f"SUNLinearSolver ops {missing} not found: unexpected SUNDIALS layout")
+        if not fields[0] or not fields[_OPS_FIELD]:
+            return "a SUNLinearSolver has no content or ops where SUNDIALS 7.9 has them"
+        ops = C.cast(fields[_OPS_FIELD], C.POINTER(_vp))
+        for op, slot in _OPS_SLOTS.items():
+            if ops[slot] != C.cast(getattr(L.dense_ls, f"SUNLinSol{op}_Dense"), _vp).value:
+                return f"the SUNLinearSolver ops table has no {op} in slot {slot}, unlike SUNDIALS 7.9"
         content = C.cast(C.cast(y, C.POINTER(_vp))[0], C.POINTER(_vp))
-        if content[1] != L.N_VGetArrayPointer(y):  # what _vector_data reads
-            raise RuntimeError("serial N_Vector content is not {int32 length, int own_data, data}: unexpected layout")
-        return where, {op: table.index(a) for op, a in address.items()}
+        if content[1] != L.N_VGetArrayPointer(y) or C.cast(content, C.POINTER(C.c_int32))[0] != n:
+            return "the serial N_Vector content is not {int32 length, int own_data, double* data}"
+        L.N_VConst(1.5, y)
+        if np.ctypeslib.as_array((C.c_double * n).from_address(L.N_VGetArrayPointer(y))).tolist() != [1.5] * n:
+            return "sunrealtype is not a double"
+        return None
     finally:
         L.SUNLinSolFree(ls)
         L.SUNMatDestroy(A)
@@ -270,7 +332,7 @@ class IDASolver:
     # -------------------------------------------------------------- set-up
     def _linear_solver(self, nm) -> int:
         """A SUNLinearSolver whose content is the table of ``nm``'s workspace (kept alive on self)."""
-        L, (ops_field, slots) = self.L, _ops_slots()
+        L = self.L
         ls = L.SUNLinSolNewEmpty(self.ctx)
         if not ls:
             raise MemoryError("SUNLinSolNewEmpty failed")
@@ -282,9 +344,9 @@ class IDASolver:
         self._table = np.array([a.ctypes.data for a in self._workspace] + list(sizes), dtype=np.int64)
         solver = C.cast(ls, C.POINTER(_vp))
         solver[0] = self._table.ctypes.data
-        ops = C.cast(solver[ops_field], C.POINTER(_vp))
+        ops = C.cast(solver[_OPS_FIELD], C.POINTER(_vp))
         for op, address in self._ls_ops(nm).items():
-            ops[slots[op]] = address
+            ops[_OPS_SLOTS[op]] = address
         return ls
 
     def _ls_ops(self, nm) -> dict[str, int]:
@@ -389,3 +451,100 @@ class IDASolver:
             self.free()
         except Exception:  # noqa: BLE001 - at interpreter exit the libraries may be gone
             pass
+
+
+
+# --------------------------------------------------------------------------- the guard
+def _platform_problem() -> str | None:
+    here = (sys.platform, platform.machine().lower())
+    if here not in VALIDATED_PLATFORMS:
+        return f"the direct path is validated on {VALIDATED_PLATFORMS}, not on {here}"
+    if not os.path.isdir(_library_dir()):
+        return f"no {_library_dir()} (scikit-sundae not installed from its Linux wheel)"
+    return None
+
+
+def _version_problem() -> str | None:
+    """The scikit-sundae and SUNDIALS versions, from scikit-sundae's public attributes and the library."""
+    import sksundae
+
+    have = getattr(sksundae, "__version__", "unknown")
+    if have != VALIDATED_SCIKIT_SUNDAE:
+        return f"scikit-sundae {have} is not the validated {VALIDATED_SCIKIT_SUNDAE}"
+    bundled = getattr(sksundae, "SUNDIALS_VERSION", "unknown")
+    if bundled != VALIDATED_SUNDIALS:
+        return f"scikit-sundae reports SUNDIALS {bundled}, not the validated {VALIDATED_SUNDIALS}"
+    L = lib()
+    if L.version != VALIDATED_SUNDIALS:
+        return f"the SUNDIALS libraries in {_library_dir()} are {L.version}, not {VALIDATED_SUNDIALS}"
+    if L.index_bytes != INDEX_BYTES:
+        return f"SUNDIALS was built with {8 * L.index_bytes}-bit indices, the binding assumes {8 * INDEX_BYTES}"
+    return None
+
+
+def _self_test() -> str | None:
+    """A small linear problem with a known solution, solved through this binding.
+
+    24 decaying globals ``g' = -g`` and two oscillators ``q' = v, v' = -w^2 q``
+    in the residual layout the Newton solve expects ({globals, q, q_dot}): the
+    custom linear solver, its compiled solve and the vector layout all take
+    part. Solution at t = 1: ``g = e^-1 g0``, ``q = cos(w)``, ``v = -w sin(w)``.
+    """
+    from .newton_matrix import NewtonMatrix
+    from .state import N_GLOBAL as g
+
+    n_q, w2 = 2, 4.0
+    n = g + 2 * n_q
+    A = np.zeros((n, n))  # R = y' + A y
+    A[:g, :g] = np.eye(g)
+    A[g:g + n_q, g + n_q:] = -np.eye(n_q)
+    A[g + n_q:, g:g + n_q] = w2 * np.eye(n_q)
+    pattern = sp.csc_matrix(A + np.eye(n))
+    pattern.sort_indices()
+    rows, cols = pattern.nonzero()
+    order = np.lexsort((rows, cols))  # CSC order
+    rows, cols = rows[order], cols[order]
+    newton = NewtonMatrix(pattern, n_q)
+
+    def residual(t, y, yp, res):
+        res[:] = yp + A @ y
+
+    def jacobian(t, y, yp, res, cj):
+        return newton.factor(A[rows, cols] + cj * (rows == cols), cj)
+
+    y0 = np.concatenate([np.linspace(1.0, 2.0, g), np.ones(n_q), np.zeros(n_q)])
+    solver = IDASolver(n, residual, jacobian, newton, 1e-10, 1e-12)
+    try:
+        solver.reinit(0.0, y0, -A @ y0)
+        flag, t = solver.solve(1.0)
+        if flag < 0:
+            return f"the self-test problem failed in IDA ({solver.flag_name(flag)})"
+        w = np.sqrt(w2)
+        exact = np.concatenate([y0[:g] * np.exp(-1.0), np.full(n_q, np.cos(w)), np.full(n_q, -w * np.sin(w))])
+        error = np.max(np.abs(solver.y_view - exact))
+        if not error < 1e-6 or solver.counter("NumSteps") <= 0:
+            return f"the self-test problem is solved wrongly (error {error:.2e})"
+        return None
+    finally:
+        solver.free()
+
+
+@cache
+def direct_path_problem() -> str | None:
+    """Why the direct path cannot run here, in one line; None if every check passes.
+
+    In order: the platform and the wheel's library folder; the validated
+    scikit-sundae and SUNDIALS versions (``sksundae.__version__``,
+    ``sksundae.SUNDIALS_VERSION`` and the loaded library's own
+    ``SUNDIALSGetVersion``) and index width; the layout of the structures
+    written here (:func:`_layout_problem`, reading only); then the self-test
+    (:func:`_self_test`). Checked once per process.
+    """
+    try:
+        for check in (_platform_problem, _version_problem, _layout_problem, _self_test):
+            problem = check()
+            if problem is not None:
+                return problem
+    except Exception as err:  # noqa: BLE001 - whatever goes wrong here means "not this path"
+        return f"the direct path's checks failed ({type(err).__name__}: {err})"
+    return None

@@ -1,4 +1,8 @@
-"""The direct IDA binding: the structured Newton solve, the compiled residual callback, IDA's counters."""
+"""The direct IDA binding: the structured Newton solve, the compiled residual callback, IDA's counters, the guard.
+
+Tests that build an integrator here force the direct path (``EDT_IDA_PATH=direct``), so they test it
+even when the suite runs with the public path forced; tests of both paths are in test_ida_paths.py.
+"""
 
 from __future__ import annotations
 
@@ -21,6 +25,12 @@ from edt_dynamics.simulation import Simulation
 from edt_dynamics.sundials import lib
 
 AMM = {"method": "amm", "transverse_modes": 8, "longitudinal_modes": 6}
+
+
+@pytest.fixture
+def direct(monkeypatch):
+    """Integrators built in the test take the direct path (and fail if its guard does not pass)."""
+    monkeypatch.setenv("EDT_IDA_PATH", "direct")
 
 
 def _newton_like(pattern: sp.csc_matrix, n_q: int, cj: float, rng) -> np.ndarray:
@@ -163,11 +173,11 @@ def test_a_forcing_that_overrides_its_evaluation_keeps_the_python_residual():
     assert RC.residual_table(EDTModel(cfg, Scaled(solution))) is None
 
 
-def test_compiled_and_python_callbacks_take_the_same_steps(monkeypatch):
+def test_compiled_and_python_callbacks_take_the_same_steps(monkeypatch, direct):
     cfg = SimulationConfig().replace(discretization={"num_elements": 4})
     fast = Simulation(cfg)
     y_fast = fast.advance(30.0)
-    monkeypatch.setattr("edt_dynamics.integrate.residual_table", lambda model: None)
+    monkeypatch.setattr("edt_dynamics.residual_callback.residual_table", lambda model: None)
     slow = Simulation(cfg)
     assert slow.integrator._residual_c is None
     y_slow = slow.advance(30.0)
@@ -176,7 +186,7 @@ def test_compiled_and_python_callbacks_take_the_same_steps(monkeypatch):
     assert fast.integrator.work.nfev == slow.integrator.work.nfev  # IDA's count + ours = the Python count
 
 
-def test_ida_counts_steps_across_restarts():
+def test_ida_counts_steps_across_restarts(direct):
     sim = Simulation(SimulationConfig().replace(discretization={"num_elements": 4}))
     assert isinstance(sim.integrator, IDAIntegrator)
     sim.advance(10.0)
@@ -209,7 +219,7 @@ def test_border_and_band_reorders_a_scrambled_band_and_keeps_a_banded_order():
     assert border.tolist() == [0, n - 1] and n - 1 not in order
 
 
-def test_compiled_and_python_finite_differences_give_the_same_jacobian():
+def test_compiled_and_python_finite_differences_give_the_same_jacobian(direct):
     cfg = mms_config(num_elements=3)
     solution = fem_solution(cfg)
     sim = Simulation(cfg, forcing=ManufacturedForcing(solution), y0=solution.initial_state)
@@ -230,7 +240,7 @@ def test_compiled_and_python_finite_differences_give_the_same_jacobian():
     np.testing.assert_array_equal(jac._Jyp, compiled[1])
 
 
-def test_an_error_in_a_python_callback_reaches_the_caller():
+def test_an_error_in_a_python_callback_reaches_the_caller(direct):
     """IDA runs the callbacks from C: an exception there stops IDA and is raised from advance()."""
 
     class Failing(ManufacturedForcing):
@@ -246,7 +256,7 @@ def test_an_error_in_a_python_callback_reaches_the_caller():
         sim.advance(1.0)
 
 
-def test_many_solvers_are_created_and_released():
+def test_many_solvers_are_created_and_released(direct):
     """No crash when solvers that were never stepped are released, and the SUNDIALS objects are freed."""
     for _ in range(20):
         sim = Simulation(SimulationConfig().replace(discretization={"num_elements": 2}))

@@ -1,0 +1,159 @@
+"""SUNDIALS IDA through scikit-sundae's public API (``sksundae.ida.IDA``): the portable path.
+
+This path runs wherever scikit-sundae installs (Linux, macOS, Windows,
+conda or source builds): it touches no library file and no C structure,
+only the documented options and results of :class:`sksundae.ida.IDA`.
+The linear algebra is ours all the same: IDA's iterative solver (GMRES)
+is preconditioned by the structured Newton LU of :mod:`newton_matrix`
+(exact up to the Jacobian's age, so GMRES converges in about one
+iteration), or, with ``linsolver="sparse"``, IDA factors the coloured
+Jacobian with SuperLU_MT. Which one is faster was measured
+(``benchmarks/bench.py``, README "Integrator paths").
+
+The solver object has the interface of
+:class:`edt_dynamics.sundials.IDASolver` (``reinit``, ``solve``,
+``y_view``, ``counter``, ``flag_name``, ``free``), so
+:class:`edt_dynamics.integrate.IDAIntegrator` drives either path the same way.
+
+Counters come from the public results: ``nfev`` (IDA's residual calls)
+and ``njev`` of :class:`sksundae.ida.IDAResult`; the public API has no step
+counter, so the solver advances in IDA's ``onestep`` mode and counts the
+steps itself (the same internal steps as ``normal`` mode, which then only
+interpolates to the requested time).
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+#: linear solvers this path offers, and the default (the faster one measured here)
+LINEAR_SOLVERS = ("gmres", "sparse")
+DEFAULT_LINEAR_SOLVER = "gmres"
+
+#: IDA's return flags by value (``ida.h`` of SUNDIALS 7), for messages
+_FLAG_NAMES = {-1: "IDA_TOO_MUCH_WORK", -2: "IDA_TOO_MUCH_ACC", -3: "IDA_ERR_FAIL", -4: "IDA_CONV_FAIL",
+               -5: "IDA_LINIT_FAIL", -6: "IDA_LSETUP_FAIL", -7: "IDA_LSOLVE_FAIL", -8: "IDA_RES_FAIL",
+               -9: "IDA_REP_RES_ERR", -12: "IDA_FIRST_RES_FAIL", -14: "IDA_NO_RECOVERY", -22: "IDA_ILL_INPUT"}
+
+
+def _sksundae_ida():
+    """``sksundae.ida`` (imported on first use: the core imports without it)."""
+    try:
+        import sksundae.ida as ida
+    except ImportError as err:  # a clear line instead of a traceback from deep inside
+        raise ImportError(f"scikit-sundae is needed for integrator.method: ida ({err})") from None
+    return ida
+
+
+class PublicIDASolver:
+    """One ``sksundae.ida.IDA`` on ``n`` unknowns with our Jacobian and Newton solve.
+
+    Parameters
+    ----------
+    n : int
+        Number of unknowns.
+    residual : callable ``(t, y, yp, res) -> None``
+        Writes R(t, y, y') into ``res``.
+    jacobian : ColouredJacobian
+        Fills the CSC data of ``dR/dy + cj dR/dy'`` (``jacobian(t, y, yp, res, cj, JJ)``).
+    newton : NewtonMatrix
+        Structured LU of that matrix (the GMRES preconditioner).
+    rtol, atol : float
+        IDA's scalar tolerances.
+    max_step : float
+        Largest step (s); 0 for no limit.
+    max_num_steps : int
+        IDA's limit on the steps of one call.
+    linsolver : {"gmres", "sparse"}
+        GMRES preconditioned by ``newton``, or SuperLU_MT on ``jacobian``.
+    """
+
+    def __init__(self, n: int, residual, jacobian, newton, rtol: float, atol: float, max_step: float = 0.0,
+                 max_num_steps: int = 100_000, linsolver: str = DEFAULT_LINEAR_SOLVER):
+        if linsolver not in LINEAR_SOLVERS:
+            raise ValueError(f"linsolver must be one of {', '.join(LINEAR_SOLVERS)}, not {linsolver!r}")
+        ida = _sksundae_ida()
+        self.n, self.linsolver = n, linsolver
+        self._jacobian, self._newton = jacobian, newton
+        self._J = np.zeros(jacobian.pattern.nnz)
+        options = dict(rtol=rtol, atol=atol, max_step=max_step, max_num_steps=max_num_steps)
+        if linsolver == "gmres":
+            # IDA keeps a preconditioner as long as it would keep a Jacobian; with the exact LU the
+            # Krylov space rarely needs a second vector, a few allow for a stale one
+            options.update(linsolver="gmres", krylov_dim=5,
+                           precond=ida.IDAPrecond(self._precond_setup, self._precond_solve))
+        else:
+            options.update(linsolver="sparse", sparsity=jacobian.pattern, jacfn=jacobian, nthreads=1)
+        with warnings.catch_warnings():  # "sparsity" is given for SuperLU_MT, not for scikit-sundae's own Jacobian
+            warnings.filterwarnings("ignore", message="Custom sparse Jacobian approximation", category=UserWarning)
+            self._ida = ida.IDA(residual, **options)
+        self.y_view = np.zeros(n)
+        self.last_message = ""
+        self._status = 0
+        self._nfev = self._njev = self._nsteps = 0
+        self._tn = -np.inf  # IDA's internal time (the end of its last step)
+
+    # -------------------------------------------------------------- preconditioner (called by IDA)
+    def _precond_setup(self, t, y, yp, res, cj) -> None:
+        """Evaluate J = dR/dy + cj dR/dy' and factor it; a singular J is IDA's recoverable failure."""
+        self._jacobian(t, y, yp, res, cj, self._J)
+        if self._newton.factor(self._J, cj) != 0:
+            # IDAPrecond has no return value: a recoverable failure is signalled by a non-finite
+            # factor, which makes the solve return NaN and IDA cut the step
+            self._newton.cj[0] = np.nan
+
+    def _precond_solve(self, t, y, yp, res, rvec, zvec, cj, delta) -> None:
+        self._newton.solve(rvec, zvec)
+
+    # -------------------------------------------------------------- API (as IDASolver)
+    def reinit(self, t0: float, y0: np.ndarray, yp0: np.ndarray) -> None:
+        """Start (again) from a consistent (t0, y0, y'0); IDA's counters restart from zero."""
+        result = self._ida.init_step(float(t0), np.asarray(y0, dtype=float), np.asarray(yp0, dtype=float))
+        if self._take(result) < 0:
+            raise RuntimeError(f"IDA could not start at t = {t0:g} s: {result.message}")
+        self._nsteps, self._tn = 0, float(t0)
+
+    def solve(self, tout: float, one_step: bool = False) -> tuple[int, float]:
+        """Advance toward ``tout``; returns (IDA flag, time reached). y is in :attr:`y_view`.
+
+        Steps one at a time (counted) until IDA's internal time reaches
+        ``tout``, then interpolates there; ``one_step`` returns after one step.
+        """
+        self.last_message = ""
+        while True:
+            if self._tn >= tout and not one_step:  # inside the last step: IDA only interpolates
+                return self._take(self._ida.step(tout, method="normal")), tout
+            result = self._ida.step(tout, method="onestep")
+            flag = self._take(result)
+            t = float(np.reshape(result.t, -1)[-1])
+            if flag < 0:
+                return flag, t
+            # after an interpolated return, IDA's first onestep call returns its current time
+            # without stepping: count only calls that moved it
+            if t != self._tn:
+                self._nsteps += 1
+                self._tn = t
+                if one_step:
+                    return flag, t
+
+    def _take(self, result) -> int:
+        """Keep a result's state, counters and message; returns its status (IDA's flag)."""
+        self.y_view[:] = np.reshape(result.y, -1)
+        self._nfev, self._njev = int(result.nfev), int(result.njev)
+        self._status = int(result.status)
+        if self._status < 0:
+            self.last_message = str(result.message)
+        return self._status
+
+    def flag_name(self, flag: int) -> str:
+        return _FLAG_NAMES.get(flag, f"IDA flag {flag}")
+
+    def counter(self, name: str) -> int:
+        """``"NumSteps"`` (counted here), ``"NumResEvals"`` or ``"NumJacEvals"`` (IDA's, from the results)."""
+        return {"NumSteps": self._nsteps, "NumResEvals": self._nfev, "NumJacEvals": self._njev}[name]
+
+    def free(self) -> None:
+        """Drop the solver (scikit-sundae frees the SUNDIALS objects with it); idempotent."""
+        self._ida = None
