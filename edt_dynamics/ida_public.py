@@ -24,6 +24,8 @@ interpolates to the requested time).
 
 from __future__ import annotations
 
+import contextlib
+import io
 import warnings
 
 import numpy as np
@@ -32,6 +34,7 @@ import numpy as np
 LINEAR_SOLVERS = ("gmres", "sparse")
 DEFAULT_LINEAR_SOLVER = "gmres"
 
+IDA_TOO_MUCH_WORK = -1
 #: IDA's return flags by value (``ida.h`` of SUNDIALS 7), for messages
 _FLAG_NAMES = {-1: "IDA_TOO_MUCH_WORK", -2: "IDA_TOO_MUCH_ACC", -3: "IDA_ERR_FAIL", -4: "IDA_CONV_FAIL",
                -5: "IDA_LINIT_FAIL", -6: "IDA_LSETUP_FAIL", -7: "IDA_LSOLVE_FAIL", -8: "IDA_RES_FAIL",
@@ -66,12 +69,14 @@ class PublicIDASolver:
         Largest step (s); 0 for no limit.
     max_num_steps : int
         IDA's limit on the steps of one call.
-    linsolver : {"gmres", "sparse"}
-        GMRES preconditioned by ``newton``, or SuperLU_MT on ``jacobian``.
+    linsolver : {"gmres", "sparse"}, optional
+        GMRES preconditioned by ``newton``, or SuperLU_MT on ``jacobian``;
+        default :data:`DEFAULT_LINEAR_SOLVER`.
     """
 
     def __init__(self, n: int, residual, jacobian, newton, rtol: float, atol: float, max_step: float = 0.0,
-                 max_num_steps: int = 100_000, linsolver: str = DEFAULT_LINEAR_SOLVER):
+                 max_num_steps: int = 100_000, linsolver: str | None = None):
+        linsolver = linsolver or DEFAULT_LINEAR_SOLVER
         if linsolver not in LINEAR_SOLVERS:
             raise ValueError(f"linsolver must be one of {', '.join(LINEAR_SOLVERS)}, not {linsolver!r}")
         ida = _sksundae_ida()
@@ -89,6 +94,7 @@ class PublicIDASolver:
         with warnings.catch_warnings():  # "sparsity" is given for SuperLU_MT, not for scikit-sundae's own Jacobian
             warnings.filterwarnings("ignore", message="Custom sparse Jacobian approximation", category=UserWarning)
             self._ida = ida.IDA(residual, **options)
+        self.max_num_steps = max_num_steps
         self.y_view = np.zeros(n)
         self.last_message = ""
         self._status = 0
@@ -120,9 +126,24 @@ class PublicIDASolver:
 
         Steps one at a time (counted) until IDA's internal time reaches
         ``tout``, then interpolates there; ``one_step`` returns after one step.
+        scikit-sundae prints SUNDIALS' error messages; they are kept as
+        :attr:`last_message` (for the one-line error) instead.
         """
         self.last_message = ""
+        printed = io.StringIO()
+        with contextlib.redirect_stdout(printed):
+            flag, t = self._advance(tout, one_step)
+        if flag < 0 and printed.getvalue().strip():
+            self.last_message = " ".join(printed.getvalue().split())
+        return flag, t
+
+    def _advance(self, tout: float, one_step: bool) -> tuple[int, float]:
+        # one step per call: IDA's own limit on the steps of a call never trips, so it is applied here
+        first = self._nsteps
         while True:
+            if self._nsteps - first >= self.max_num_steps and self._tn < tout:
+                self.last_message = f"At t = {self._tn:.9g}, {self.max_num_steps} steps taken before reaching tout."
+                return IDA_TOO_MUCH_WORK, self._tn
             if self._tn >= tout and not one_step:  # inside the last step: IDA only interpolates
                 return self._take(self._ida.step(tout, method="normal")), tout
             result = self._ida.step(tout, method="onestep")

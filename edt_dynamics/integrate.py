@@ -196,8 +196,7 @@ class IDAIntegrator(Integrator):
         from .ida_public import PublicIDASolver
 
         return PublicIDASolver(self.model.layout.size, self.model.residual, self.jacobian, self.newton, self.rtol,
-                               self.atol, self.max_step, max_num_steps=self.MAX_NUM_STEPS,
-                               linsolver=os.environ.get("EDT_IDA_LINSOLVER", "gmres"))
+                               self.atol, self.max_step, max_num_steps=self.MAX_NUM_STEPS)
 
     #: IDA's limit on the steps of one call (one output interval)
     MAX_NUM_STEPS = 100_000

@@ -1,0 +1,231 @@
+"""The two IDA paths (scikit-sundae's public API and the direct binding): same interface, same answers, the guard.
+
+Tests taking ``path`` run once per path (``EDT_IDA_PATH`` set for the test), so CI runs both
+whatever the environment forces for the rest of the suite.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from edt_dynamics import integrate
+from edt_dynamics import sundials as D
+from edt_dynamics.integrate import IDAIntegrator, IntegrationError, ida_path
+from edt_dynamics.mms.manufactured import ManufacturedForcing, fem_solution
+from edt_dynamics.mms.study import fem_study, mms_config
+from edt_dynamics.parameters import SimulationConfig
+from edt_dynamics.simulation import Simulation
+
+SMALL = SimulationConfig().replace(discretization={"num_elements": 4})
+
+
+@pytest.fixture(params=["direct", "public"])
+def path(request, monkeypatch):
+    monkeypatch.setenv("EDT_IDA_PATH", request.param)
+    return request.param
+
+
+def test_the_direct_path_is_available_on_the_ci_platform():
+    """CI runs on the validated platform: if the guard refused the fast path here, only one path would be tested."""
+    assert D.direct_path_problem() is None
+    assert ida_path("auto") == "direct"
+
+
+def test_each_path_counts_its_work_across_restarts(path):
+    sim = Simulation(SMALL)
+    assert isinstance(sim.integrator, IDAIntegrator) and sim.integrator.path == path
+    sim.advance(10.0)
+    first = sim.integrator.work.nsteps
+    sim.set_current(0.3)
+    sim.advance(20.0)
+    work = sim.integrator.work
+    assert work.nrestarts == 2 and work.nsteps > first > 10
+    assert work.nfev >= work.nsteps and work.njev >= 1
+
+
+def test_the_step_count_does_not_depend_on_the_output_times(path):
+    """IDA's steps are the same whether asked for one output or sixty; so must the count be
+    (the public path counts its onestep calls: a call that only returns IDA's time must not count)."""
+    once = Simulation(SMALL)
+    once.advance(60.0)
+    often = Simulation(SMALL)
+    for t in np.arange(1.0, 61.0):
+        often.advance(float(t))
+    assert often.integrator.work.nsteps == once.integrator.work.nsteps
+    np.testing.assert_allclose(often.y, once.y, rtol=1e-9, atol=1e-9)
+
+
+def test_the_public_step_count_is_the_number_of_ida_steps():
+    """Both paths solve the same problem to the same tolerance: their IDA step counts differ by a few per cent
+    (the Newton iterations differ in rounding), not by one per output interval."""
+    counts = {}
+    for p in ("direct", "public"):
+        sim = Simulation(SMALL, integrator="ida")
+        sim.integrator = IDAIntegrator(sim.model, 1e-8, 1e-8, path=p)
+        sim.integrator.restart(0.0, sim.y)
+        for t in np.arange(0.5, 30.5, 0.5):
+            sim.advance(float(t))
+        counts[p] = sim.integrator.work.nsteps
+    assert abs(counts["public"] - counts["direct"]) <= 0.1 * counts["direct"], counts
+
+
+def test_the_public_counters_are_idas(monkeypatch):
+    monkeypatch.setenv("EDT_IDA_PATH", "public")
+    sim = Simulation(SMALL)
+    sim.advance(20.0)
+    integ = sim.integrator
+    ida_residuals = integ._solver.counter("NumResEvals")
+    # IDA's residual calls are among all residual calls, which add the Jacobian's differences (and GMRES's)
+    fd = integ.work.njev * (integ.jacobian.n_colours + integ.jacobian.YP_COLUMNS.size)
+    assert integ.work.nsteps <= ida_residuals <= integ.work.nfev - fd
+
+
+def test_a_failure_names_the_time_and_the_flag_in_one_line(path, monkeypatch, capfd):
+    monkeypatch.setattr(IDAIntegrator, "MAX_NUM_STEPS", 5)
+    sim = Simulation(SMALL)
+    with pytest.raises(IntegrationError, match=r"^IDA failed at t = [0-9.e+-]+ s: .+ \(IDA_TOO_MUCH_WORK\)$") as err:
+        sim.advance(100.0)
+    assert "\n" not in str(err.value)
+    assert capfd.readouterr().out == ""  # nothing printed besides the error
+
+
+def test_the_step_budget_stops_either_path(path):
+    sim = Simulation(SMALL)
+    sim.integrator.step_budget = 25
+    with pytest.raises(IntegrationError, match="step budget of 25 steps exhausted"):
+        sim.advance(100.0)
+    assert sim.integrator.work.nsteps == 25
+
+
+def test_an_error_in_a_python_callback_reaches_the_caller(path):
+    class Failing(ManufacturedForcing):
+        def __call__(self, t, model, y):
+            if t > 0.05:
+                raise FloatingPointError("forcing failed on purpose")
+            return super().__call__(t, model, y)
+
+    cfg = mms_config(num_elements=2)
+    solution = fem_solution(cfg)
+    sim = Simulation(cfg, forcing=Failing(solution), y0=solution.initial_state)
+    with pytest.raises(FloatingPointError, match="on purpose"):
+        sim.advance(1.0)
+
+
+def _run(path: str, rtol: float, duration: float) -> np.ndarray:
+    cfg = SimulationConfig().replace(discretization={"num_elements": 10}, integrator={"rtol": rtol, "atol": rtol})
+    sim = Simulation(cfg)
+    sim.integrator = IDAIntegrator(sim.model, rtol, rtol, path=path)
+    sim.integrator.restart(0.0, sim.y)
+    return sim.run(duration, 100.0).y
+
+
+def test_the_paths_agree_on_a_physical_run_to_the_integrators_accuracy():
+    """1,000 s of the default scenario at N_e = 10, rtol = atol = 1e-8: the paths differ by less than
+    half of the error either makes against a run at 1e-11 (measured: 8 %), weighted as IDA weights it."""
+    tight = _run("direct", 1e-11, 1000.0)
+    direct, public = _run("direct", 1e-8, 1000.0), _run("public", 1e-8, 1000.0)
+    weight = 1e-8 * np.abs(tight) + 1e-8
+    global_error = np.max(np.abs(direct - tight) / weight)
+    assert 1.0 < global_error < 1e4  # a real, tolerance-sized error: the comparison below means something
+    assert np.max(np.abs(public - direct) / weight) < 0.5 * global_error
+
+
+def test_the_paths_agree_on_the_fem_mms_table(monkeypatch):
+    """The FEM MMS study (eq. 73 orders) on each path: errors to 1e-3 relative (measured 6e-5: the
+    integrator's share at rtol = 1e-12), orders to 1e-3."""
+    tables = {}
+    for p in ("direct", "public"):
+        monkeypatch.setenv("EDT_IDA_PATH", p)
+        tables[p] = fem_study([2, 4, 8, 16, 32])
+    for c in "uvw":
+        np.testing.assert_allclose(tables["public"][c]["error"], tables["direct"][c]["error"], rtol=1e-3, atol=0)
+        np.testing.assert_allclose(tables["public"][c]["order"][1:], tables["direct"][c]["order"][1:], rtol=0,
+                                   atol=1e-3)
+    assert min(tables["public"]["u"]["order"][1:]) > 3.9  # the table is the fourth-order one, not a broken one
+
+
+@pytest.mark.slow
+def test_the_paths_agree_over_one_orbit():
+    period = 5553.6
+    tight = _run("direct", 1e-11, period)
+    direct, public = _run("direct", 1e-8, period), _run("public", 1e-8, period)
+    weight = 1e-8 * np.abs(tight) + 1e-8
+    assert np.max(np.abs(public - direct) / weight) < 0.5 * np.max(np.abs(direct - tight) / weight)
+
+
+# --------------------------------------------------------------------------- the guard
+def _problem() -> str | None:
+    return D.direct_path_problem.__wrapped__()  # uncached: the checks again, with the test's changes
+
+
+@pytest.mark.parametrize(("name", "value", "says"), [
+    ("VALIDATED_SCIKIT_SUNDAE", "0.9.9", "scikit-sundae 1.2.0 is not the validated 0.9.9"),
+    ("VALIDATED_SUNDIALS", "7.4.0", "SUNDIALS 7.9.0, not the validated 7.4.0"),
+    ("VALIDATED_PLATFORMS", (("plan9", "mips"),), "validated on"),
+    ("INDEX_BYTES", 8, "32-bit indices, the binding assumes 64"),
+    ("_OPS_SLOTS", dict(GetType=0, GetID=1, Initialize=7, Setup=8, Solve=10, Free=15), "no Solve in slot 10"),
+])
+def test_the_guard_refuses_what_was_not_validated(monkeypatch, name, value, says):
+    assert _problem() is None
+    monkeypatch.setattr(D, name, value)
+    assert says in _problem()
+
+
+def test_the_self_test_catches_a_wrong_answer(monkeypatch):
+    class Perturbed(D.IDASolver):
+        def reinit(self, t0, y0, yp0):
+            super().reinit(t0, y0 * (1 + 1e-5), yp0)
+
+    monkeypatch.setattr(D, "IDASolver", Perturbed)
+    assert "solved wrongly" in D._self_test()
+
+
+def test_the_library_reports_its_own_facts():
+    L = D.lib()
+    assert (L.version, L.index_bytes) == ("7.9.0", 4)
+
+
+def test_auto_falls_back_to_the_public_path_with_one_line(monkeypatch, caplog):
+    monkeypatch.setattr(integrate, "_direct_path_problem", lambda: "a reason made up by the test")
+    monkeypatch.delenv("EDT_IDA_PATH", raising=False)
+    with caplog.at_level(logging.WARNING, logger="edt_dynamics.integrate"):
+        sim = Simulation(SMALL)
+        Simulation(SMALL)  # once per process, not once per integrator
+    assert sim.integrator.path == "public"
+    notices = [r.getMessage() for r in caplog.records]
+    assert len(notices) == 1 and "\n" not in notices[0] and "a reason made up by the test" in notices[0]
+
+
+def test_forcing_the_direct_path_where_its_guard_fails_is_an_error(monkeypatch):
+    monkeypatch.setattr(integrate, "_direct_path_problem", lambda: "it is not validated here")
+    with pytest.raises(IntegrationError, match="^the direct IDA path was requested .* but it is not validated here$"):
+        ida_path("direct")
+    assert ida_path("public") == "public"
+
+
+def test_a_bad_path_name_is_refused(monkeypatch):
+    monkeypatch.setenv("EDT_IDA_PATH", "fastest")
+    with pytest.raises(ValueError, match="EDT_IDA_PATH must be one of auto, public, direct, not 'fastest'"):
+        Simulation(SMALL)
+
+
+def test_without_the_direct_binding_the_core_runs_on_the_public_path():
+    """As on macOS or Windows: the binding cannot load; the core still runs, with one line on stderr."""
+    code = ("import sys; sys.modules['edt_dynamics.sundials'] = None\n"
+            "from edt_dynamics.parameters import SimulationConfig\n"
+            "from edt_dynamics.simulation import Simulation\n"
+            "sim = Simulation(SimulationConfig().replace(discretization={'num_elements': 2}))\n"
+            "sim.advance(5.0)\n"
+            "print(sim.integrator.path, sim.integrator.work.nsteps > 0)\n")
+    env = {k: v for k, v in os.environ.items() if k != "EDT_IDA_PATH"}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["public", "True"]
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and "public API" in lines[0] and "Traceback" not in out.stderr
