@@ -10,8 +10,12 @@ explicit form with a dense finite-difference Jacobian. Fast configuration =
 the defaults: the consistent end coupling and osculating frame rates
 (docs/model/end-coupling.md), Gauss-Legendre 5 points, SUNDIALS IDA on the
 residual form with the coloured sparse Jacobian and the structured Newton
-LU, IDA calling the compiled residual and solve directly. Both use the same
-compiled kernels. The consistent coupling has no explicit chain (its explicit
+LU, IDA calling the compiled residual and solve directly (the direct path).
+The fast configuration is also measured on IDA's public path (scikit-sundae's
+API, what runs where the direct path's guard fails: GMRES preconditioned by
+the structured LU, and SuperLU_MT on the coloured Jacobian), side by side
+with the direct path in the same run. Both use the same compiled kernels.
+The consistent coupling has no explicit chain (its explicit
 form solves the residual form), so the reference keeps the paper's; the
 cost of the coupling itself is measured separately, both couplings with the
 fast solver on the same run. Numba compilation is done (and cached) before
@@ -23,14 +27,17 @@ Output: a table ``what | size | time | ratio`` and ``benchmarks/results.json``.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
+import os
 import platform
 import time
 from pathlib import Path
 
 import numpy as np
 
+from edt_dynamics import ida_public
 from edt_dynamics.mms.manufactured import ManufacturedForcing, fem_solution
 from edt_dynamics.mms.study import fem_study, mms_config
 from edt_dynamics.model import EDTModel
@@ -50,6 +57,26 @@ def row(what: str, size: str, seconds: float | None, ratio: float | None = None,
     r = "" if ratio is None else f"{ratio:8.2f}x"
     t = "—" if seconds is None else f"{seconds:11.4g} s"
     print(f"| {what:<50} | {size:<16} | {t:>13} | {r:>9} | {note}", flush=True)
+
+
+@contextlib.contextmanager
+def ida_path(path: str, linsolver: str = ida_public.DEFAULT_LINEAR_SOLVER):
+    """Run the block on IDA's ``path`` (``EDT_IDA_PATH``), the public one with ``linsolver``."""
+    saved = os.environ.get("EDT_IDA_PATH"), ida_public.DEFAULT_LINEAR_SOLVER
+    os.environ["EDT_IDA_PATH"], ida_public.DEFAULT_LINEAR_SOLVER = path, linsolver
+    try:
+        yield
+    finally:
+        if saved[0] is None:
+            os.environ.pop("EDT_IDA_PATH")
+        else:
+            os.environ["EDT_IDA_PATH"] = saved[0]
+        ida_public.DEFAULT_LINEAR_SOLVER = saved[1]
+
+
+def best_orbit_run(repeats: int, *args, **kwargs) -> tuple[float, dict]:
+    """:func:`orbit_run` ``repeats`` times: the fastest wall time, with its work."""
+    return min((orbit_run(*args, **kwargs) for _ in range(repeats)), key=lambda r: r[0])
 
 
 def residual_cost(ne: int, quadrature: str, forcing: bool, repeat: int) -> float:
@@ -87,6 +114,10 @@ def warm_up() -> None:
     for integ, quad, base in (("ida", "gauss", None), ("ida", "gauss", MMS_PAPER), ("scipy-bdf", "simpson", MMS_PAPER)):
         fem_study([2], base=base, quadrature=quad, integrator=integ, rtol=1e-6, atol=1e-6)
         orbit_run(2, 10.0, integ, quad, paper=base is not None)
+    for linsolver in ida_public.LINEAR_SOLVERS:  # the public path's own signatures (read-only arrays)
+        with ida_path("public", linsolver):
+            fem_study([2], rtol=1e-6, atol=1e-6, **FAST)
+            orbit_run(2, 10.0, "ida", "gauss")
 
 
 def node_overhead(quick: bool) -> None:
@@ -170,12 +201,20 @@ def main() -> int:
     fast = min((fem_study(elements, **FAST) for _ in range(repeats)), key=lambda r: r["settings"]["wall_s"])
     fast_paper = min((fem_study(elements, base=MMS_PAPER, **FAST) for _ in range(repeats)),
                      key=lambda r: r["settings"]["wall_s"])
+    with ida_path("public"):
+        public = min((fem_study(elements, **FAST) for _ in range(repeats)), key=lambda r: r["settings"]["wall_s"])
     row("FEM MMS study (reference: paper model, simpson-101, scipy BDF)", size, ref["settings"]["wall_s"], None,
         f"best of {repeats}, setup and scoring included")
     row("FEM MMS study (fast: gauss-5, IDA + structured LU)", size, fast["settings"]["wall_s"],
         ref["settings"]["wall_s"] / fast["settings"]["wall_s"], f"reference / fast, best of {repeats}")
     row("FEM MMS study (fast solver, paper coupling)", size, fast_paper["settings"]["wall_s"],
         fast["settings"]["wall_s"] / fast_paper["settings"]["wall_s"], "consistent / paper coupling, same solver")
+    slower = public["settings"]["wall_s"] / fast["settings"]["wall_s"]
+    row("FEM MMS study (fast, IDA public path: GMRES + structured LU)", size, public["settings"]["wall_s"],
+        ref["settings"]["wall_s"] / public["settings"]["wall_s"],
+        f"reference / public, best of {repeats}; public / direct {slower:.2f}")
+    agree = max(abs(public[c]["error"][k] / fast[c]["error"][k] - 1) for c in "uvw" for k in range(len(elements)))
+    row("  MMS errors, public vs direct path", size, None, None, f"largest relative difference {agree:.1e}")
     for k, ne in enumerate(elements):
         wr, wf = ref["work"][k], fast["work"][k]
         row("  MMS level, reference", f"N_e={ne}", wr["wall_s"], None,
@@ -198,6 +237,19 @@ def main() -> int:
             f"{1e3 * wall / duration:.3f} ms per simulated s")
         row("same run, paper coupling and frame", f"N_e={ne}, {duration:.0f} s", wall_p, wall / wall_p,
             f"consistent / paper; {work_p['nsteps']} steps, {1e3 * wall_p / duration:.3f} ms per simulated s")
+    # the same orbit on IDA's public path (what runs where the direct path's guard fails), same run
+    for ne in (10, 32):
+        wall, work = best_orbit_run(2, ne, duration, "ida", "gauss")
+        with ida_path("public"):
+            wall_g, work_g = best_orbit_run(2, ne, duration, "ida", "gauss")
+        with ida_path("public", "sparse"):
+            wall_s, work_s = best_orbit_run(2, ne, duration, "ida", "gauss")
+        row("default scenario, fast, direct path", f"N_e={ne}, {duration:.0f} s", wall, None,
+            f"best of 2, {work['nsteps']} steps, {work['nfev']} f-evals")
+        row("same run, public path: GMRES + structured LU", f"N_e={ne}, {duration:.0f} s", wall_g, wall_g / wall,
+            f"public / direct; {work_g['nsteps']} steps, {work_g['nfev']} f-evals")
+        row("same run, public path: SuperLU_MT on the coloured J", f"N_e={ne}, {duration:.0f} s", wall_s,
+            wall_s / wall, f"public / direct; {work_s['nsteps']} steps, {work_s['nfev']} f-evals")
     # reference on the same problem (shorter window: it is slow), both sides the paper's model
     ref_dur = 300.0 if quick else 1200.0
     for ne in (10, 32):

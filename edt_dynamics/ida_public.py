@@ -4,11 +4,12 @@ This path runs wherever scikit-sundae installs (Linux, macOS, Windows,
 conda or source builds): it touches no library file and no C structure,
 only the documented options and results of :class:`sksundae.ida.IDA`.
 The linear algebra is ours all the same: IDA's iterative solver (GMRES)
-is preconditioned by the structured Newton LU of :mod:`newton_matrix`
-(exact up to the Jacobian's age, so GMRES converges in about one
-iteration), or, with ``linsolver="sparse"``, IDA factors the coloured
-Jacobian with SuperLU_MT. Which one is faster was measured
-(``benchmarks/bench.py``, README "Integrator paths").
+multiplies by the Jacobian of its last setup and is preconditioned by the
+structured Newton LU of that same matrix (:mod:`newton_matrix`), so it
+solves IDA's modified-Newton system in one Krylov iteration, as a direct
+solver would (:meth:`PublicIDASolver._jtimes`); or, with ``linsolver="sparse"``, IDA factors the coloured
+Jacobian with SuperLU_MT. GMRES measured faster (``benchmarks/bench.py``,
+README "Integrator paths").
 
 The solver object has the interface of
 :class:`edt_dynamics.sundials.IDASolver` (``reinit``, ``solve``,
@@ -30,6 +31,8 @@ import warnings
 
 import numpy as np
 
+from ._jit import jit
+
 #: linear solvers this path offers, and the default (the faster one measured here)
 LINEAR_SOLVERS = ("gmres", "sparse")
 DEFAULT_LINEAR_SOLVER = "gmres"
@@ -39,6 +42,16 @@ IDA_TOO_MUCH_WORK = -1
 _FLAG_NAMES = {-1: "IDA_TOO_MUCH_WORK", -2: "IDA_TOO_MUCH_ACC", -3: "IDA_ERR_FAIL", -4: "IDA_CONV_FAIL",
                -5: "IDA_LINIT_FAIL", -6: "IDA_LSETUP_FAIL", -7: "IDA_LSOLVE_FAIL", -8: "IDA_RES_FAIL",
                -9: "IDA_REP_RES_ERR", -12: "IDA_FIRST_RES_FAIL", -14: "IDA_NO_RECOVERY", -22: "IDA_ILL_INPUT"}
+
+
+@jit
+def _csc_matvec(indptr, indices, data, v, out):
+    """``out = A v`` for the CSC matrix ``(data, indices, indptr)``."""
+    out[:] = 0.0
+    for j in range(v.size):
+        vj = v[j]
+        for k in range(indptr[j], indptr[j + 1]):
+            out[indices[k]] += data[k] * vj
 
 
 def _sksundae_ida():
@@ -83,12 +96,14 @@ class PublicIDASolver:
         self.n, self.linsolver = n, linsolver
         self._jacobian, self._newton = jacobian, newton
         self._J = np.zeros(jacobian.pattern.nnz)
+        self._indptr, self._indices = jacobian.pattern.indptr, jacobian.pattern.indices
         options = dict(rtol=rtol, atol=atol, max_step=max_step, max_num_steps=max_num_steps)
         if linsolver == "gmres":
             # IDA keeps a preconditioner as long as it would keep a Jacobian; with the exact LU the
             # Krylov space rarely needs a second vector, a few allow for a stale one
             options.update(linsolver="gmres", krylov_dim=5,
-                           precond=ida.IDAPrecond(self._precond_setup, self._precond_solve))
+                           precond=ida.IDAPrecond(self._precond_setup, self._precond_solve),
+                           jactimes=ida.IDAJacTimes(None, self._jtimes))
         else:
             options.update(linsolver="sparse", sparsity=jacobian.pattern, jacfn=jacobian, nthreads=1)
         with warnings.catch_warnings():  # "sparsity" is given for SuperLU_MT, not for scikit-sundae's own Jacobian
@@ -111,7 +126,31 @@ class PublicIDASolver:
             self._newton.cj[0] = np.nan
 
     def _precond_solve(self, t, y, yp, res, rvec, zvec, cj, delta) -> None:
+        """``z = c J_s^-1 r``: the structured LU of the setup's matrix, scaled as :meth:`_jtimes` explains."""
         self._newton.solve(rvec, zvec)
+        zvec *= self._stale_cj_factor(cj)
+
+    def _stale_cj_factor(self, cj: float) -> float:
+        """IDA's correction ``c = 2 / (1 + cj / cj_s)`` for a matrix factored at an earlier ``cj_s``."""
+        cj_s = self._newton.cj[0]
+        return 2.0 * cj_s / (cj_s + cj)
+
+    def _jtimes(self, t, y, yp, res, v, Jv, cj) -> None:
+        """GMRES's operator: ``J_s v / c``, the setup's Jacobian ``J_s`` (the one the preconditioner factored).
+
+        With a direct solver IDA solves ``J_s x = b`` and scales ``x`` by
+        ``c = 2 / (1 + cj / cj_s)`` to make up for the ``cj`` of the factored
+        matrix being older than the current one (IDA's linear solution
+        scaling, on for matrix-based solvers only, and not settable through
+        scikit-sundae). Here GMRES solves ``(J_s / c) x = b`` preconditioned by
+        ``c J_s^-1``: its first Krylov iteration is exact and gives the same
+        ``x = c J_s^-1 b``, with no residual call (a difference quotient of the
+        current Jacobian costs one per product). Without ``c`` IDA took 9 %
+        fewer steps with 6x the global error on test_energy's conservative run;
+        with it, the direct path's 46,091 steps and error.
+        """
+        _csc_matvec(self._indptr, self._indices, self._J, v, Jv)
+        Jv /= self._stale_cj_factor(cj)
 
     # -------------------------------------------------------------- API (as IDASolver)
     def reinit(self, t0: float, y0: np.ndarray, yp0: np.ndarray) -> None:

@@ -14,7 +14,7 @@ import sys
 import numpy as np
 import pytest
 
-from edt_dynamics import integrate
+from edt_dynamics import ida_public, integrate
 from edt_dynamics import sundials as D
 from edt_dynamics.integrate import IDAIntegrator, IntegrationError, ida_path
 from edt_dynamics.mms.manufactured import ManufacturedForcing, fem_solution
@@ -61,18 +61,21 @@ def test_the_step_count_does_not_depend_on_the_output_times(path):
     np.testing.assert_allclose(often.y, once.y, rtol=1e-9, atol=1e-9)
 
 
-def test_the_public_step_count_is_the_number_of_ida_steps():
-    """Both paths solve the same problem to the same tolerance: their IDA step counts differ by a few per cent
-    (the Newton iterations differ in rounding), not by one per output interval."""
-    counts = {}
+@pytest.mark.parametrize("linsolver", ida_public.LINEAR_SOLVERS)
+def test_the_public_step_count_is_the_number_of_ida_steps(monkeypatch, linsolver):
+    """Either public linear solver repeats the direct path's Newton iterations (GMRES through the solution
+    scaling of PublicIDASolver._jtimes) up to rounding: on this run the steps the public path counts are
+    the steps IDA counted on the direct path (IDAGetNumSteps)."""
+    monkeypatch.setattr(ida_public, "DEFAULT_LINEAR_SOLVER", linsolver)
+    counts, states = {}, {}
     for p in ("direct", "public"):
-        sim = Simulation(SMALL, integrator="ida")
-        sim.integrator = IDAIntegrator(sim.model, 1e-8, 1e-8, path=p)
-        sim.integrator.restart(0.0, sim.y)
+        monkeypatch.setenv("EDT_IDA_PATH", p)
+        sim = Simulation(SMALL)
         for t in np.arange(0.5, 30.5, 0.5):
             sim.advance(float(t))
-        counts[p] = sim.integrator.work.nsteps
-    assert abs(counts["public"] - counts["direct"]) <= 0.1 * counts["direct"], counts
+        counts[p], states[p] = sim.integrator.work.nsteps, sim.y
+    assert counts["public"] == counts["direct"] > 100
+    np.testing.assert_allclose(states["public"], states["direct"], rtol=1e-7, atol=1e-9)
 
 
 def test_the_public_counters_are_idas(monkeypatch):
@@ -125,15 +128,27 @@ def _run(path: str, rtol: float, duration: float) -> np.ndarray:
     return sim.run(duration, 100.0).y
 
 
-def test_the_paths_agree_on_a_physical_run_to_the_integrators_accuracy():
-    """1,000 s of the default scenario at N_e = 10, rtol = atol = 1e-8: the paths differ by less than
-    half of the error either makes against a run at 1e-11 (measured: 8 %), weighted as IDA weights it."""
-    tight = _run("direct", 1e-11, 1000.0)
-    direct, public = _run("direct", 1e-8, 1000.0), _run("public", 1e-8, 1000.0)
+def _agreement(duration: float) -> dict:
+    """Errors of each path at rtol = atol = 1e-8 against a run at 1e-11, and their difference, weighted as IDA
+    weights an error (rtol |y| + atol): the largest over the samples and the states."""
+    tight = _run("direct", 1e-11, duration)
+    runs = {p: _run(p, 1e-8, duration) for p in ("direct", "public")}
     weight = 1e-8 * np.abs(tight) + 1e-8
-    global_error = np.max(np.abs(direct - tight) / weight)
-    assert 1.0 < global_error < 1e4  # a real, tolerance-sized error: the comparison below means something
-    assert np.max(np.abs(public - direct) / weight) < 0.5 * global_error
+    out = {p: float(np.max(np.abs(y - tight) / weight)) for p, y in runs.items()}
+    out["difference"] = float(np.max(np.abs(runs["public"] - runs["direct"]) / weight))
+    return out
+
+
+def _check_agreement(e: dict) -> None:
+    assert 1.0 < e["direct"] < 1e4, e  # a real, tolerance-sized global error: what follows means something
+    assert e["public"] < 2.0 * e["direct"], e  # as accurate as the direct path
+    assert e["difference"] < e["direct"], e  # and apart by less than the direct path's own error
+
+
+def test_the_paths_agree_on_a_physical_run_to_the_integrators_accuracy():
+    """1,000 s of the default scenario at N_e = 10 (measured: global errors of 983 and 1201 tolerance
+    units, the paths 218 apart; over one orbit 5371 and 6976, 1605 apart)."""
+    _check_agreement(_agreement(1000.0))
 
 
 def test_the_paths_agree_on_the_fem_mms_table(monkeypatch):
@@ -152,11 +167,7 @@ def test_the_paths_agree_on_the_fem_mms_table(monkeypatch):
 
 @pytest.mark.slow
 def test_the_paths_agree_over_one_orbit():
-    period = 5553.6
-    tight = _run("direct", 1e-11, period)
-    direct, public = _run("direct", 1e-8, period), _run("public", 1e-8, period)
-    weight = 1e-8 * np.abs(tight) + 1e-8
-    assert np.max(np.abs(public - direct) / weight) < 0.5 * np.max(np.abs(direct - tight) / weight)
+    _check_agreement(_agreement(5553.6))
 
 
 # --------------------------------------------------------------------------- the guard

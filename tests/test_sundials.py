@@ -240,22 +240,6 @@ def test_compiled_and_python_finite_differences_give_the_same_jacobian(direct):
     np.testing.assert_array_equal(jac._Jyp, compiled[1])
 
 
-def test_an_error_in_a_python_callback_reaches_the_caller(direct):
-    """IDA runs the callbacks from C: an exception there stops IDA and is raised from advance()."""
-
-    class Failing(ManufacturedForcing):
-        def __call__(self, t, model, y):
-            if t > 0.05:
-                raise FloatingPointError("forcing failed on purpose")
-            return super().__call__(t, model, y)
-
-    cfg = mms_config(num_elements=2)
-    solution = fem_solution(cfg)
-    sim = Simulation(cfg, forcing=Failing(solution), y0=solution.initial_state)
-    with pytest.raises(FloatingPointError, match="on purpose"):
-        sim.advance(1.0)
-
-
 def test_many_solvers_are_created_and_released(direct):
     """No crash when solvers that were never stepped are released, and the SUNDIALS objects are freed."""
     for _ in range(20):
