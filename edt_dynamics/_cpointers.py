@@ -41,8 +41,10 @@ def vector_data(typingctx, v):
 
     ``N_Vector`` starts with its content; the serial content is
     ``{int32 length, int own_data, double* data}`` (SUNDIALS 7.9 with 32-bit
-    indices), so the data pointer is its second 8-byte word. Checked against
-    ``N_VGetArrayPointer`` by :func:`edt_dynamics.sundials._ops_slots`.
+    indices), so the data pointer is its second 8-byte word. The direct
+    path's guard checks this against ``N_VGetArrayPointer`` and the index
+    width against the library before any callback runs
+    (:func:`edt_dynamics.sundials.direct_path_problem`).
     """
     sig = types.int64(types.voidptr)
 
