@@ -13,8 +13,8 @@ residual form with the coloured sparse Jacobian and the structured Newton
 LU, IDA calling the compiled residual and solve directly (the direct path).
 The fast configuration is also measured on IDA's public path (scikit-sundae's
 API, what runs where the direct path's guard fails: GMRES preconditioned by
-the structured LU, and SuperLU_MT on the coloured Jacobian), side by side
-with the direct path in the same run. Both use the same compiled kernels.
+the structured LU, its default, and SuperLU_MT on the coloured Jacobian),
+side by side with the direct path in the same run. Both use the same compiled kernels.
 The consistent coupling has no explicit chain (its explicit
 form solves the residual form), so the reference keeps the paper's; the
 cost of the coupling itself is measured separately, both couplings with the
@@ -210,7 +210,7 @@ def main() -> int:
     row("FEM MMS study (fast solver, paper coupling)", size, fast_paper["settings"]["wall_s"],
         fast["settings"]["wall_s"] / fast_paper["settings"]["wall_s"], "consistent / paper coupling, same solver")
     slower = public["settings"]["wall_s"] / fast["settings"]["wall_s"]
-    row("FEM MMS study (fast, IDA public path: GMRES + structured LU)", size, public["settings"]["wall_s"],
+    row(f"FEM MMS study (fast, IDA public path: {ida_public.DEFAULT_LINEAR_SOLVER})", size, public["settings"]["wall_s"],
         ref["settings"]["wall_s"] / public["settings"]["wall_s"],
         f"reference / public, best of {repeats}; public / direct {slower:.2f}")
     agree = max(abs(public[c]["error"][k] / fast[c]["error"][k] - 1) for c in "uvw" for k in range(len(elements)))
@@ -240,13 +240,14 @@ def main() -> int:
     # the same orbit on IDA's public path (what runs where the direct path's guard fails), same run
     for ne in (10, 32):
         wall, work = best_orbit_run(2, ne, duration, "ida", "gauss")
-        with ida_path("public"):
+        with ida_path("public", "gmres"):
             wall_g, work_g = best_orbit_run(2, ne, duration, "ida", "gauss")
         with ida_path("public", "sparse"):
             wall_s, work_s = best_orbit_run(2, ne, duration, "ida", "gauss")
         row("default scenario, fast, direct path", f"N_e={ne}, {duration:.0f} s", wall, None,
             f"best of 2, {work['nsteps']} steps, {work['nfev']} f-evals")
-        row("same run, public path: GMRES + structured LU", f"N_e={ne}, {duration:.0f} s", wall_g, wall_g / wall,
+        row("same run, public path: GMRES + structured LU (default)", f"N_e={ne}, {duration:.0f} s", wall_g,
+            wall_g / wall,
             f"public / direct; {work_g['nsteps']} steps, {work_g['nfev']} f-evals")
         row("same run, public path: SuperLU_MT on the coloured J", f"N_e={ne}, {duration:.0f} s", wall_s,
             wall_s / wall, f"public / direct; {work_s['nsteps']} steps, {work_s['nfev']} f-evals")

@@ -3,13 +3,26 @@
 This path runs wherever scikit-sundae installs (Linux, macOS, Windows,
 conda or source builds): it touches no library file and no C structure,
 only the documented options and results of :class:`sksundae.ida.IDA`.
-The linear algebra is ours all the same: IDA's iterative solver (GMRES)
-multiplies by the Jacobian of its last setup and is preconditioned by the
-structured Newton LU of that same matrix (:mod:`newton_matrix`), so it
-solves IDA's modified-Newton system in one Krylov iteration, as a direct
-solver would (:meth:`PublicIDASolver._jtimes`); or, with ``linsolver="sparse"``, IDA factors the coloured
-Jacobian with SuperLU_MT. GMRES measured faster (``benchmarks/bench.py``,
-README "Integrator paths").
+The Jacobian is ours all the same (:class:`ColouredJacobian`, coloured
+finite differences on the model's sparsity). Two linear solvers:
+
+- ``"gmres"`` (the default): GMRES multiplies by the Jacobian of IDA's
+  last setup and is preconditioned by the structured Newton LU of that
+  same matrix (:mod:`newton_matrix`), so it solves IDA's modified-Newton
+  system in one Krylov iteration, as a direct solver would
+  (:meth:`PublicIDASolver._jtimes`); three Python callbacks per Newton
+  iteration.
+- ``"sparse"``: IDA factors that Jacobian with SuperLU_MT; the solves run
+  in C. Faster (over one orbit of the default scenario 2.7x the direct
+  path's wall time at N_e = 10 and 2.3x at N_e = 32, against GMRES's 4.5x
+  and 4.4x), but not the default: scikit-sundae 1.2.0 (SUNDIALS 7.9)
+  aborts the process (``free(): invalid pointer``) when a SuperLU_MT
+  solver is freed before its first factorisation, e.g. a simulation
+  created and dropped without a step, or whose first residual raised.
+  For benchmarks and runs that always step.
+
+Both repeat the direct path's Newton iterations up to rounding (the same
+step counts on the tests' runs; README "Integrator paths").
 
 The solver object has the interface of
 :class:`edt_dynamics.sundials.IDASolver` (``reinit``, ``solve``,
@@ -75,7 +88,7 @@ class PublicIDASolver:
     jacobian : ColouredJacobian
         Fills the CSC data of ``dR/dy + cj dR/dy'`` (``jacobian(t, y, yp, res, cj, JJ)``).
     newton : NewtonMatrix
-        Structured LU of that matrix (the GMRES preconditioner).
+        Structured LU of that matrix (GMRES's preconditioner; unused by SuperLU_MT).
     rtol, atol : float
         IDA's scalar tolerances.
     max_step : float
@@ -83,8 +96,8 @@ class PublicIDASolver:
     max_num_steps : int
         IDA's limit on the steps of one call.
     linsolver : {"gmres", "sparse"}, optional
-        GMRES preconditioned by ``newton``, or SuperLU_MT on ``jacobian``;
-        default :data:`DEFAULT_LINEAR_SOLVER`.
+        GMRES preconditioned by ``newton``, or SuperLU_MT on ``jacobian``
+        (see the module's notes); default :data:`DEFAULT_LINEAR_SOLVER`.
     """
 
     def __init__(self, n: int, residual, jacobian, newton, rtol: float, atol: float, max_step: float = 0.0,

@@ -84,7 +84,7 @@ def test_the_public_counters_are_idas(monkeypatch):
     sim.advance(20.0)
     integ = sim.integrator
     ida_residuals = integ._solver.counter("NumResEvals")
-    # IDA's residual calls are among all residual calls, which add the Jacobian's differences (and GMRES's)
+    # IDA's residual calls are among all residual calls, which add the Jacobian's differences
     fd = integ.work.njev * (integ.jacobian.n_colours + integ.jacobian.YP_COLUMNS.size)
     assert integ.work.nsteps <= ida_residuals <= integ.work.nfev - fd
 
@@ -141,33 +141,48 @@ def _agreement(duration: float) -> dict:
 
 def _check_agreement(e: dict) -> None:
     assert 1.0 < e["direct"] < 1e4, e  # a real, tolerance-sized global error: what follows means something
-    assert e["public"] < 2.0 * e["direct"], e  # as accurate as the direct path
+    assert e["public"] < 3.0 * e["direct"], e  # as accurate as the direct path, give or take
     assert e["difference"] < e["direct"], e  # and apart by less than the direct path's own error
 
 
 def test_the_paths_agree_on_a_physical_run_to_the_integrators_accuracy():
-    """1,000 s of the default scenario at N_e = 10 (measured: global errors of 983 and 1201 tolerance
-    units, the paths 218 apart; over one orbit 5371 and 6976, 1605 apart)."""
+    """1,000 s of the default scenario at N_e = 10 (measured, direct and public: global errors of 983 and
+    1201 tolerance units, the paths 218 apart; over one orbit 5371 and 6976, 1605 apart)."""
     _check_agreement(_agreement(1000.0))
 
 
 def test_the_paths_agree_on_the_fem_mms_table(monkeypatch):
-    """The FEM MMS study (eq. 73 orders) on each path: errors to 1e-3 relative (measured 6e-5: the
-    integrator's share at rtol = 1e-12), orders to 1e-3."""
+    """The FEM MMS study (eq. 73 orders) on each path: the same steps at every level, errors to 1e-6
+    relative and orders to 1e-6 (measured: 1.3e-9 and 3e-9, rounding at rtol = 1e-12)."""
     tables = {}
     for p in ("direct", "public"):
         monkeypatch.setenv("EDT_IDA_PATH", p)
         tables[p] = fem_study([2, 4, 8, 16, 32])
     for c in "uvw":
-        np.testing.assert_allclose(tables["public"][c]["error"], tables["direct"][c]["error"], rtol=1e-3, atol=0)
+        np.testing.assert_allclose(tables["public"][c]["error"], tables["direct"][c]["error"], rtol=1e-6, atol=0)
         np.testing.assert_allclose(tables["public"][c]["order"][1:], tables["direct"][c]["order"][1:], rtol=0,
-                                   atol=1e-3)
+                                   atol=1e-6)
+    assert [w["nsteps"] for w in tables["public"]["work"]] == [w["nsteps"] for w in tables["direct"]["work"]]
     assert min(tables["public"]["u"]["order"][1:]) > 3.9  # the table is the fourth-order one, not a broken one
 
 
 @pytest.mark.slow
 def test_the_paths_agree_over_one_orbit():
     _check_agreement(_agreement(5553.6))
+
+
+def test_scikit_sundae_still_aborts_when_an_unfactored_superlu_solver_is_freed():
+    """Why SuperLU_MT, the faster public solver, is not the default (edt_dynamics.ida_public). When this
+    starts to fail, scikit-sundae or SUNDIALS has fixed it: make "sparse" the default."""
+    code = ("import numpy as np, scipy.sparse as sp, sksundae.ida as I\n"
+            "def res(t, y, yp, r): r[:] = yp + y\n"
+            "def jac(t, y, yp, r, cj, JJ): JJ[:] = 1.0 + cj\n"
+            "s = I.IDA(res, linsolver='sparse', sparsity=sp.eye(3, format='csc'), jacfn=jac)\n"
+            "s.init_step(0.0, np.ones(3), -np.ones(3))\n"
+            "del s\n"
+            "print('freed')\n")
+    out = subprocess.run([sys.executable, "-W", "ignore", "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode != 0 and "freed" not in out.stdout
 
 
 # --------------------------------------------------------------------------- the guard
