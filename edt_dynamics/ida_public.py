@@ -106,40 +106,42 @@ class PublicIDASolver:
         if linsolver not in LINEAR_SOLVERS:
             raise ValueError(f"linsolver must be one of {', '.join(LINEAR_SOLVERS)}, not {linsolver!r}")
         ida = _sksundae_ida()
-        self.n, self.linsolver = n, linsolver
+        self.n, self.linsolver, self.max_num_steps = n, linsolver, max_num_steps
         self._jacobian, self._newton = jacobian, newton
         self._J = np.zeros(jacobian.pattern.nnz)
         self._indptr, self._indices = jacobian.pattern.indptr, jacobian.pattern.indices
-        options = dict(rtol=rtol, atol=atol, max_step=max_step, max_num_steps=max_num_steps)
-        if linsolver == "gmres":
-            # IDA keeps a preconditioner as long as it would keep a Jacobian; with the exact LU the
-            # Krylov space rarely needs a second vector, a few allow for a stale one
-            options.update(linsolver="gmres", krylov_dim=5,
-                           precond=ida.IDAPrecond(self._precond_setup, self._precond_solve),
-                           jactimes=ida.IDAJacTimes(None, self._jtimes))
-        else:
-            options.update(linsolver="sparse", sparsity=jacobian.pattern, jacfn=jacobian, nthreads=1)
+        self._singular = False
+        options = dict(rtol=rtol, atol=atol, max_step=max_step, max_num_steps=max_num_steps,
+                       **self._linear_solver_options(ida, linsolver))
         with warnings.catch_warnings():  # "sparsity" is given for SuperLU_MT, not for scikit-sundae's own Jacobian
             warnings.filterwarnings("ignore", message="Custom sparse Jacobian approximation", category=UserWarning)
             self._ida = ida.IDA(residual, **options)
-        self.max_num_steps = max_num_steps
         self.y_view = np.zeros(n)
         self.last_message = ""
         self._status = 0
         self._nfev = self._njev = self._nsteps = 0
         self._tn = -np.inf  # IDA's internal time (the end of its last step)
 
-    # -------------------------------------------------------------- preconditioner (called by IDA)
+    def _linear_solver_options(self, ida, linsolver: str) -> dict:
+        if linsolver == "sparse":
+            return dict(linsolver="sparse", sparsity=self._jacobian.pattern, jacfn=self._jacobian, nthreads=1)
+        # the Krylov space rarely needs a second vector (the operator is the preconditioner's matrix)
+        return dict(linsolver="gmres", krylov_dim=5, precond=ida.IDAPrecond(self._precond_setup, self._precond_solve),
+                    jactimes=ida.IDAJacTimes(None, self._jtimes))
+
+    # -------------------------------------------------------------- GMRES's callbacks (called by IDA)
     def _precond_setup(self, t, y, yp, res, cj) -> None:
-        """Evaluate J = dR/dy + cj dR/dy' and factor it; a singular J is IDA's recoverable failure."""
+        """Evaluate J = dR/dy + cj dR/dy' and factor it (IDA's setup)."""
         self._jacobian(t, y, yp, res, cj, self._J)
-        if self._newton.factor(self._J, cj) != 0:
-            # IDAPrecond has no return value: a recoverable failure is signalled by a non-finite
-            # factor, which makes the solve return NaN and IDA cut the step
-            self._newton.cj[0] = np.nan
+        # IDAPrecond's setup returns nothing: a singular J makes the solve return NaN, a recoverable
+        # failure after which IDA cuts the step (as the direct path's Jacobian callback returning > 0)
+        self._singular = self._newton.factor(self._J, cj) != 0
 
     def _precond_solve(self, t, y, yp, res, rvec, zvec, cj, delta) -> None:
         """``z = c J_s^-1 r``: the structured LU of the setup's matrix, scaled as :meth:`_jtimes` explains."""
+        if self._singular:
+            zvec[:] = np.nan
+            return
         self._newton.solve(rvec, zvec)
         zvec *= self._stale_cj_factor(cj)
 

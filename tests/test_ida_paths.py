@@ -98,6 +98,25 @@ def test_a_failure_names_the_time_and_the_flag_in_one_line(path, monkeypatch, ca
     assert capfd.readouterr().out == ""  # nothing printed besides the error
 
 
+def test_a_singular_newton_matrix_is_a_recoverable_failure(path, monkeypatch):
+    """The first factorisation reports a singular matrix: IDA cuts the step and sets up again (on the public
+    path through a NaN preconditioner solve, IDAPrecond's setup having no return value)."""
+    from edt_dynamics.newton_matrix import NewtonMatrix
+
+    factor, calls = NewtonMatrix.factor, []
+
+    def singular_once(self, J, cj):
+        calls.append(cj)
+        return 1 if len(calls) == 1 else factor(self, J, cj)
+
+    reference = Simulation(SMALL).advance(5.0)
+    monkeypatch.setattr(NewtonMatrix, "factor", singular_once)
+    sim = Simulation(SMALL)
+    y = sim.advance(5.0)
+    assert len(calls) >= 2
+    np.testing.assert_allclose(y, reference, rtol=1e-6, atol=1e-6)
+
+
 def test_the_step_budget_stops_either_path(path):
     sim = Simulation(SMALL)
     sim.integrator.step_budget = 25
