@@ -45,6 +45,7 @@ import os
 import platform
 import sys
 from functools import cache
+from importlib import metadata
 
 import numpy as np
 import scipy.sparse as sp
@@ -465,18 +466,23 @@ def _platform_problem() -> str | None:
 
 
 def _version_problem() -> str | None:
-    """The scikit-sundae and SUNDIALS versions, from scikit-sundae's public attributes and the library."""
-    import sksundae
+    """The scikit-sundae and SUNDIALS versions: the installed distribution's and the loaded library's own.
 
-    have = getattr(sksundae, "__version__", "unknown")
+    ``importlib.metadata`` reads the installed version without importing
+    scikit-sundae (0.4 s, scipy.optimize included, that the direct path does
+    not otherwise need); ``SUNDIALSGetVersion`` is the version of the code
+    that will run, which ``sksundae.SUNDIALS_VERSION`` reports for the build
+    (``tests/test_ida_paths.py`` checks the two agree).
+    """
+    try:
+        have = metadata.version("scikit-sundae")
+    except metadata.PackageNotFoundError:
+        return "scikit-sundae is not installed"
     if have != VALIDATED_SCIKIT_SUNDAE:
         return f"scikit-sundae {have} is not the validated {VALIDATED_SCIKIT_SUNDAE}"
-    bundled = getattr(sksundae, "SUNDIALS_VERSION", "unknown")
-    if bundled != VALIDATED_SUNDIALS:
-        return f"scikit-sundae reports SUNDIALS {bundled}, not the validated {VALIDATED_SUNDIALS}"
     L = lib()
     if L.version != VALIDATED_SUNDIALS:
-        return f"the SUNDIALS libraries in {_library_dir()} are {L.version}, not {VALIDATED_SUNDIALS}"
+        return f"the SUNDIALS libraries in {_library_dir()} are {L.version}, not the validated {VALIDATED_SUNDIALS}"
     if L.index_bytes != INDEX_BYTES:
         return f"SUNDIALS was built with {8 * L.index_bytes}-bit indices, the binding assumes {8 * INDEX_BYTES}"
     return None
@@ -534,9 +540,8 @@ def direct_path_problem() -> str | None:
     """Why the direct path cannot run here, in one line; None if every check passes.
 
     In order: the platform and the wheel's library folder; the validated
-    scikit-sundae and SUNDIALS versions (``sksundae.__version__``,
-    ``sksundae.SUNDIALS_VERSION`` and the loaded library's own
-    ``SUNDIALSGetVersion``) and index width; the layout of the structures
+    scikit-sundae and SUNDIALS versions (the installed distribution's and the
+    loaded library's own ``SUNDIALSGetVersion``) and index width; the layout of the structures
     written here (:func:`_layout_problem`, reading only); then the self-test
     (:func:`_self_test`). Checked once per process.
     """

@@ -211,7 +211,7 @@ def _problem() -> str | None:
 
 @pytest.mark.parametrize(("name", "value", "says"), [
     ("VALIDATED_SCIKIT_SUNDAE", "0.9.9", "scikit-sundae 1.2.0 is not the validated 0.9.9"),
-    ("VALIDATED_SUNDIALS", "7.4.0", "SUNDIALS 7.9.0, not the validated 7.4.0"),
+    ("VALIDATED_SUNDIALS", "7.4.0", "are 7.9.0, not the validated 7.4.0"),
     ("VALIDATED_PLATFORMS", (("plan9", "mips"),), "validated on"),
     ("INDEX_BYTES", 8, "32-bit indices, the binding assumes 64"),
     ("_OPS_SLOTS", dict(GetType=0, GetID=1, Initialize=7, Setup=8, Solve=10, Free=15), "no Solve in slot 10"),
@@ -232,8 +232,13 @@ def test_the_self_test_catches_a_wrong_answer(monkeypatch):
 
 
 def test_the_library_reports_its_own_facts():
+    """What the guard reads from the library is what scikit-sundae says of its build (sksundae's public
+    SUNDIALS_VERSION; its sunindextype is the int32 of the wheel's c_config.pxi)."""
+    import sksundae
+
     L = D.lib()
-    assert (L.version, L.index_bytes) == ("7.9.0", 4)
+    assert (L.version, L.index_bytes) == (sksundae.SUNDIALS_VERSION, 4) == ("7.9.0", 4)
+    assert sksundae.__version__ == D.VALIDATED_SCIKIT_SUNDAE
 
 
 def test_auto_falls_back_to_the_public_path_with_one_line(monkeypatch, caplog):
