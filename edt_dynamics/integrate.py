@@ -7,7 +7,7 @@ structured LU that knows the problem's blocks (:mod:`newton_matrix`). IDA
 runs on one of two paths (:func:`ida_path`): scikit-sundae's public API,
 which works wherever scikit-sundae installs (:mod:`edt_dynamics.ida_public`),
 or the direct binding that calls the compiled residual and solve from C
-(:mod:`edt_dynamics.sundials`), about 4x faster over an orbit, used only
+(:mod:`edt_dynamics.sundials`), 3-6x faster over an orbit, used only
 where its guard passes. The reference path is what one would write first: scipy's
 ``solve_ivp``-family BDF/Radau on ``y' = F(t, y)`` with a dense
 finite-difference Jacobian.

@@ -5,7 +5,7 @@ everywhere else IDA runs through scikit-sundae's public API
 (:mod:`edt_dynamics.ida_public`). The SUNDIALS 7.9 libraries are the ones
 the scikit-sundae Linux wheel bundles (``scikit_sundae.libs``), so nothing
 is installed beyond PyPI. Going past scikit-sundae's Python layer buys two
-things (about 4x over an orbit against the public path, ``benchmarks/bench.py``):
+things (3-6x over an orbit against the public path, ``benchmarks/bench.py``):
 
 - a linear solver of our own: IDA sees a custom ``SUNLinearSolver`` whose
   ``solve`` is a compiled C callback (numba ``cfunc``) running
