@@ -111,11 +111,15 @@ class PublicIDASolver:
         self._J = np.zeros(jacobian.pattern.nnz)
         self._indptr, self._indices = jacobian.pattern.indptr, jacobian.pattern.indices
         self._singular = False
+        # scikit-sundae passes read-only views; the compiled kernels get writable copies, else numba
+        # compiles (and caches) a second, read-only variant of each: 40 s more on a first run
+        self._residual = residual
+        self._in = {name: np.zeros(n) for name in ("y", "yp", "res", "v")}
         options = dict(rtol=rtol, atol=atol, max_step=max_step, max_num_steps=max_num_steps,
                        **self._linear_solver_options(ida, linsolver))
         with warnings.catch_warnings():  # "sparsity" is given for SuperLU_MT, not for scikit-sundae's own Jacobian
             warnings.filterwarnings("ignore", message="Custom sparse Jacobian approximation", category=UserWarning)
-            self._ida = ida.IDA(residual, **options)
+            self._ida = ida.IDA(self._residual_writable, **options)
         self.y_view = np.zeros(n)
         self.last_message = ""
         self._status = 0
@@ -124,15 +128,29 @@ class PublicIDASolver:
 
     def _linear_solver_options(self, ida, linsolver: str) -> dict:
         if linsolver == "sparse":
-            return dict(linsolver="sparse", sparsity=self._jacobian.pattern, jacfn=self._jacobian, nthreads=1)
+            return dict(linsolver="sparse", sparsity=self._jacobian.pattern, jacfn=self._jacobian_writable, nthreads=1)
         # the Krylov space rarely needs a second vector (the operator is the preconditioner's matrix)
         return dict(linsolver="gmres", krylov_dim=5, precond=ida.IDAPrecond(self._precond_setup, self._precond_solve),
                     jactimes=ida.IDAJacTimes(None, self._jtimes))
 
-    # -------------------------------------------------------------- GMRES's callbacks (called by IDA)
+    # -------------------------------------------------------------- callbacks (called by IDA)
+    def _writable(self, **arrays) -> tuple:
+        """Copies of IDA's read-only arrays in this solver's buffers (a few hundred doubles each)."""
+        out = []
+        for name, a in arrays.items():
+            self._in[name][:] = a
+            out.append(self._in[name])
+        return tuple(out)
+
+    def _residual_writable(self, t, y, yp, res) -> None:
+        self._residual(t, *self._writable(y=y, yp=yp), res)
+
+    def _jacobian_writable(self, t, y, yp, res, cj, JJ) -> None:
+        self._jacobian(t, *self._writable(y=y, yp=yp, res=res), cj, JJ)
+
     def _precond_setup(self, t, y, yp, res, cj) -> None:
         """Evaluate J = dR/dy + cj dR/dy' and factor it (IDA's setup)."""
-        self._jacobian(t, y, yp, res, cj, self._J)
+        self._jacobian_writable(t, y, yp, res, cj, self._J)
         # IDAPrecond's setup returns nothing: a singular J makes the solve return NaN, a recoverable
         # failure after which IDA cuts the step (as the direct path's Jacobian callback returning > 0)
         self._singular = self._newton.factor(self._J, cj) != 0
@@ -142,7 +160,7 @@ class PublicIDASolver:
         if self._singular:
             zvec[:] = np.nan
             return
-        self._newton.solve(rvec, zvec)
+        self._newton.solve(*self._writable(v=rvec), zvec)
         zvec *= self._stale_cj_factor(cj)
 
     def _stale_cj_factor(self, cj: float) -> float:
@@ -164,7 +182,7 @@ class PublicIDASolver:
         fewer steps with 6x the global error on test_energy's conservative run;
         with it, the direct path's 46,091 steps and error.
         """
-        _csc_matvec(self._indptr, self._indices, self._J, v, Jv)
+        _csc_matvec(self._indptr, self._indices, self._J, *self._writable(v=v), Jv)
         Jv /= self._stale_cj_factor(cj)
 
     # -------------------------------------------------------------- API (as IDASolver)
