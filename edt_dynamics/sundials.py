@@ -44,6 +44,7 @@ import importlib.util
 import os
 import platform
 import sys
+from collections import namedtuple
 from functools import cache
 from importlib import metadata
 
@@ -197,6 +198,8 @@ _TABLE = ("ab", "piv", "Sbb", "spiv", "WT", "bi_row", "bi_col", "bi_val", "q_ptr
           "pos", "cj")
 _N_ADDR = len(_TABLE)
 _SIZES = ("n", "n_q", "n_b", "n_i", "kl", "ku", "n_bi", "n_qe")
+#: the word of each name in the table (a namedtuple: numba reads it as constants)
+_W = namedtuple("SolverTableWords", _TABLE + _SIZES)(*range(_N_ADDR + len(_SIZES)))
 
 
 if ENABLED:  # compiled C callbacks; with EDT_NO_JIT=1 the solver uses ctypes callbacks instead (slow, for tests)
@@ -217,25 +220,25 @@ if ENABLED:  # compiled C callbacks; with EDT_NO_JIT=1 the solver uses ctypes ca
 
     @cfunc(types.int32(types.voidptr, types.voidptr, types.voidptr, types.voidptr, types.float64), cache=True)
     def _ls_solve(ls, A, x, b, tol):
-        table = carray(i64_at(void_as_i64(ls)[0]), (_N_ADDR + len(_SIZES),))
-        n, n_q, n_b, n_i = table[_N_ADDR], table[_N_ADDR + 1], table[_N_ADDR + 2], table[_N_ADDR + 3]
-        kl, ku, n_bi, n_qe = table[_N_ADDR + 4], table[_N_ADDR + 5], table[_N_ADDR + 6], table[_N_ADDR + 7]
+        w = carray(i64_at(void_as_i64(ls)[0]), (_N_ADDR + len(_SIZES),))
+        n, n_q, n_b, n_i = w[_W.n], w[_W.n_q], w[_W.n_b], w[_W.n_i]
+        kl, ku, n_bi, n_qe = w[_W.kl], w[_W.ku], w[_W.n_bi], w[_W.n_qe]
         width = 2 * kl + ku + 1
-        ab = carray(f64_at(table[0]), (n_i, width))
-        piv = carray(i64_at(table[1]), (n_i,))
-        Sbb = carray(f64_at(table[2]), (n_b, 3 * n_b - 2))
-        spiv = carray(i64_at(table[3]), (n_b,))
-        WT = carray(f64_at(table[4]), (n_b, n_i))
-        bi_row = carray(i64_at(table[5]), (n_bi,))
-        bi_col = carray(i64_at(table[6]), (n_bi,))
-        bi_val = carray(f64_at(table[7]), (n_bi,))
-        q_ptr = carray(i64_at(table[8]), (n_b + n_i + 1,))
-        q_col = carray(i64_at(table[9]), (n_qe,))
-        q_val = carray(f64_at(table[10]), (n_qe,))
-        zb = carray(f64_at(table[11]), (n_b,))
-        zi = carray(f64_at(table[12]), (n_i,))
-        pos = carray(i64_at(table[13]), (n_q,))
-        cj = carray(f64_at(table[14]), (1,))[0]
+        ab = carray(f64_at(w[_W.ab]), (n_i, width))
+        piv = carray(i64_at(w[_W.piv]), (n_i,))
+        Sbb = carray(f64_at(w[_W.Sbb]), (n_b, 3 * n_b - 2))
+        spiv = carray(i64_at(w[_W.spiv]), (n_b,))
+        WT = carray(f64_at(w[_W.WT]), (n_b, n_i))
+        bi_row = carray(i64_at(w[_W.bi_row]), (n_bi,))
+        bi_col = carray(i64_at(w[_W.bi_col]), (n_bi,))
+        bi_val = carray(f64_at(w[_W.bi_val]), (n_bi,))
+        q_ptr = carray(i64_at(w[_W.q_ptr]), (n_b + n_i + 1,))
+        q_col = carray(i64_at(w[_W.q_col]), (n_qe,))
+        q_val = carray(f64_at(w[_W.q_val]), (n_qe,))
+        zb = carray(f64_at(w[_W.zb]), (n_b,))
+        zi = carray(f64_at(w[_W.zi]), (n_i,))
+        pos = carray(i64_at(w[_W.pos]), (n_q,))
+        cj = carray(f64_at(w[_W.cj]), (1,))[0]
         xv = carray(f64_at(vector_data(x)), (n,))
         bv = carray(f64_at(vector_data(b)), (n,))
         _newton_solve(bv, xv, cj, n_q, n_b, kl, ku, pos, ab, piv, Sbb, spiv, WT, bi_row, bi_col, bi_val,
@@ -341,7 +344,9 @@ class IDASolver:
         for arr in self._workspace:
             if not arr.flags.c_contiguous:
                 raise ValueError("workspace arrays must be C-contiguous")
-        sizes = (self.n, nm.n_q, nm.n_b, nm.n_i, nm.kl, nm.ku, nm.bi_row.size, nm.q_col.size)
+        sizes = dict(n=self.n, n_q=nm.n_q, n_b=nm.n_b, n_i=nm.n_i, kl=nm.kl, ku=nm.ku, n_bi=nm.bi_row.size,
+                     n_qe=nm.q_col.size)
+        sizes = [sizes[name] for name in _SIZES]
         self._table = np.array([a.ctypes.data for a in self._workspace] + list(sizes), dtype=np.int64)
         solver = C.cast(ls, C.POINTER(_vp))
         solver[0] = self._table.ctypes.data
