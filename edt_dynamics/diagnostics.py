@@ -12,9 +12,11 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from . import kernels as K
 from . import state as S
 from ._jit import jit
 from .frames import cross, quat_to_dcm, skew
+from .gravity import zonal_acceleration_N, zonal_potential_N
 from .model import make_frames
 from .orbit import position_velocity_N
 from .tether.discretisation import csr_matvec2
@@ -68,13 +70,45 @@ class Snapshot:
     strain: np.ndarray
 
 
-def snapshot(model, y: np.ndarray, s: np.ndarray | None = None) -> Snapshot:
-    """Positions, velocities, tension and strain for state ``y`` at points ``s`` (default: nodes)."""
+def zonal_frames(model, y: np.ndarray, yp: np.ndarray | None = None):
+    """:func:`~edt_dynamics.model.make_frames` of ``y``, with the osculating frame's turn about o3.
+
+    With the osculating frame the model's F_O turns about o3 at
+    ``lambda = r a_D2 / h``. Given ``yp`` (y' at ``y``), lambda is the model's,
+    from the element rates (:func:`edt_dynamics.kernels.disturbance_from_element_rates`).
+    Without, only its zonal part, which the state fixes
+    (:func:`edt_dynamics.kernels.zonal_frame_turn`, about 1e-6 rad/s at 400 km),
+    is added; the tether's part (below 1e-8 rad/s) is then left out, as it
+    always was without zonal gravity.
+    """
+    fr = make_frames(y[S.ORBIT], y[S.LIBRATION_STATE], model.mu)
+    if not model.params.osculating_frame:
+        return fr
+    elements = np.asarray(y[S.ORBIT], dtype=float)
+    if yp is not None:
+        a_D = K.disturbance_from_element_rates(elements, np.asarray(yp[S.ORBIT], dtype=float), fr.l, fr.h, fr.r,
+                                               model.mu)
+        lam = fr.r * a_D[1] / fr.h
+    elif model.zonal_degree:
+        lam = K.zonal_frame_turn(elements, fr.C_EO, fr.C_EN, model.params)
+    else:
+        return fr
+    turn = lam * fr.C_EO[:, 2]
+    fr.omega_ON, fr.omega_EN = fr.omega_ON + turn, fr.omega_EN + turn
+    return fr
+
+
+def snapshot(model, y: np.ndarray, s: np.ndarray | None = None, yp: np.ndarray | None = None) -> Snapshot:
+    """Positions, velocities, tension and strain for state ``y`` at points ``s`` (default: nodes).
+
+    The frame rates are those of :func:`zonal_frames` (``yp``: y' at ``y``, for the model's own osculating
+    frame rates).
+    """
     cfg = model.config
     tether, lay = model.tether, model.layout
     if s is None:
         s = np.linspace(0.0, model.L, cfg.discretization.num_elements + 1)
-    fr = make_frames(y[S.ORBIT], y[S.LIBRATION_STATE], model.mu)
+    fr = zonal_frames(model, y, yp)
     C_NE = fr.C_EN.T
     r_A_N, v_A_N = position_velocity_N(y[S.ORBIT], model.mu)
     C_NA, C_NB = quat_to_dcm(y[S.QUAT_A]), quat_to_dcm(y[S.QUAT_B])
@@ -209,7 +243,11 @@ def total_energy(model, y: np.ndarray, snap: Snapshot | None = None) -> dict:
     Kinetic (translation of A and B, rotation of A and B, tether), elastic
     ``EA/2 int eps^2 ds`` (``max(eps, 0)`` for a slack tether) and gravitational: point masses plus MacCullagh's
     term ``-(mu / 2 r^3)(tr I - 3 r.I.r / r^2)`` for each body, whose torque
-    is the first-order gravity-gradient torque of eqs. (3)-(4). The tether
+    is the first-order gravity-gradient torque of eqs. (3)-(4). With zonal
+    gravity (``environment.gravity``) the part ``gravity_zonal`` adds the
+    zonal potential Phi_J (:func:`edt_dynamics.gravity.zonal_potential`) at
+    G_A, G_B and the tether points; an axisymmetric field is steady in F_N,
+    so the total stays a constant of the conservative motion. The tether
     integrals use the model's quadrature points (exact for the FEM fields
     with Gauss-5). ``snap`` may pass :func:`snapshot` of ``y`` at those points.
     """
@@ -242,6 +280,14 @@ def total_energy(model, y: np.ndarray, snap: Snapshot | None = None) -> dict:
         + maccullagh(IB, quat_to_dcm(y[S.QUAT_B]), snap.r_B_N),
         "gravity_tether": -mu * model.rho * float(np.sum(W / rT)),
     }
+    if model.zonal_degree:
+        p = model.params
+
+        def phi(R):
+            return zonal_potential_N(np.reshape(R, (3, -1)), mu, p.zonal_radius, p.zonal_J, p.zonal_degree)
+
+        parts["gravity_zonal"] = (mA * float(phi(snap.r_A_N)[0]) + mB * float(phi(snap.r_B_N)[0])
+                                  + model.rho * float(np.sum(W * phi(snap.R_T_N))))
     parts["total"] = math.fsum(parts.values())
     return parts
 
@@ -288,10 +334,16 @@ def momentum_defect(model, t: float, y: np.ndarray, h: float = 1e-3) -> dict:
     def rate(field):  # d/dt along the flow
         return (getattr(ahead, field) - getattr(behind, field)) / (2.0 * h)
 
+    p = model.params
+
     def gravity(r):
-        return -mu * r / np.linalg.norm(r, axis=0) ** 3
+        r = np.reshape(r, (3, -1))
+        g = -mu * r / np.linalg.norm(r, axis=0) ** 3
+        if model.zonal_degree:
+            g = g + zonal_acceleration_N(r, mu, p.zonal_radius, p.zonal_J, p.zonal_degree)
+        return g
 
     P_dot = mA * rate("v_A_N") + mB * rate("v_B_N") + rho * rate("V_T_N") @ W
-    F_g = mA * gravity(now.r_A_N) + mB * gravity(now.r_B_N) + rho * gravity(now.R_T_N) @ W
+    F_g = mA * gravity(now.r_A_N)[:, 0] + mB * gravity(now.r_B_N)[:, 0] + rho * gravity(now.R_T_N) @ W
     defect = P_dot - F_g
     return {"defect": defect, "power": float(defect @ now.v_A_N), "v_A": now.v_A_N}

@@ -29,7 +29,6 @@ import numpy as np
 from . import state as S
 from .diagnostics import snapshot, total_energy
 from .integrate import IntegrationError
-from .magnetic import dipole_field
 
 LEVELS = ("ok", "warn", "error")
 
@@ -138,7 +137,7 @@ class HealthMonitor:
             return -loss
         snap = snapshot(m, y, s) if snap is None else snap
         tangent_N = snap.C_EN.T @ np.array([du, dv, 1.0 + dw])
-        B = dipole_field(m.dipole.mu_M, m.dipole.axis_N(t), snap.R_T_N)
+        B = m.magnetic_field_N(t, snap.R_T_N)
         lorentz = m.current * float(np.sum(W * np.sum(np.cross(tangent_N, B, axis=0) * snap.V_T_N, axis=0)))
         return lorentz - loss
 

@@ -25,6 +25,8 @@ from . import state as S
 from . import vec3 as V
 from ._jit import jit
 from .frames import C_EO_t, omega_EO_t, quat_rate_t, quat_to_dcm_t, rot3_t
+from .gravity import zonal_acceleration_t
+from .igrf import main_field_t
 from .orbit import gauss_equations_t, kepler_frame_t
 from .tether.tension import axial_force, tension_t
 
@@ -101,25 +103,32 @@ def body_chain(r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, qA, wA, qB, wB, r_L, r_L_
     and ``omega_ON' += (a_D1 / r) o2``. The derivative of the o3 term needs
     ``a_D2'`` (the rate of the end tension) and is still left out.
 
+    The zonal gravity (docs/model/equations.md#zonal-gravity) adds its
+    acceleration ``a_J`` to G_A's and G_B's gravity; on A it is part of the
+    disturbance of Gauss's equations and of the osculating frame terms, not
+    of the tether's ``a_D``.
+
     Returns
     -------
     tuple
         ``(r_A, a_D, omega_dot_A, omega_dot_B, C_EA, p_A, p_A_ddot, r_B, B_L,
-        omega_ON, omega_dot_ON, omega_EN)``: G_A position (m), tether
+        omega_ON, omega_dot_ON, omega_EN, a_J_A)``: G_A position (m), tether
         acceleration of A T(0)/m_A (m/s^2), body angular accelerations
         (rad/s^2, body axes), A's body-to-F_E DCM, p_A (m) and p_A''
-        (m/s^2), G_B position (m), B_L (m/s^2), and the frame rates used;
-        all tuples.
+        (m/s^2), G_B position (m), B_L (m/s^2), the frame rates used, and
+        the zonal gravity at G_A (m/s^2); all tuples.
     """
     mu, mB = p.mu, p.mB
     IA, IB, pA_body, pB_body = V.vec(p.IA), V.vec(p.IB), V.vec(p.pA), V.vec(p.pB)
     o3 = V.col(C_EO, 2)
     r_A = V.scale(r, o3)
     a_D = V.div(T0, p.mA) if p.force_on_orbit else ZERO3
-    r_A_ddot = V.add(V.scale(-mu / (r * r), o3), a_D)
+    a_J_A = zonal_gravity(r_A, C_EN, p)
+    a_pert = V.add(a_D, a_J_A) if p.zonal_degree >= 2 else a_D  # what Gauss's equations see
+    r_A_ddot = V.add(V.scale(-mu / (r * r), o3), a_pert)
     if osculating_frame:
-        w_ON, wd_ON, w_EN = osculating_correction(C_EO, w_ON, wd_ON, w_EO, V.tmv(C_EO, a_D), r,
-                                                  math.sqrt(V.dot(w_ON, w_ON)) * r * r)
+        w_ON, wd_ON, w_EN = osculating_correction(C_EO, C_EN, w_ON, wd_ON, w_EO, V.tmv(C_EO, a_pert), r,
+                                                  math.sqrt(V.dot(w_ON, w_ON)) * r * r, p)
 
     C_EA = V.mm(C_EN, quat_to_dcm_t(qA))
     wdA = euler_rate(IA, wA, V.tmv(C_EA, r_A), V.cross(pA_body, V.tmv(C_EA, T0)), mu, p.gravity_gradient,
@@ -137,12 +146,21 @@ def body_chain(r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, qA, wA, qB, wB, r_L, r_L_
     # eq. (16), term by term in the paper's order
     rB2 = V.dot(r_B, r_B)
     rL_vec = (0.0, 0.0, r_L)
-    B_L = V.sub(V.sub(V.scale(-mu / (rB2 * math.sqrt(rB2)), r_B), V.div(TL, mB)), r_A_ddot)
+    g_B = V.scale(-mu / (rB2 * math.sqrt(rB2)), r_B)
+    if p.zonal_degree >= 2:
+        g_B = V.add(g_B, zonal_gravity(r_B, C_EN, p))
+    B_L = V.sub(V.sub(g_B, V.div(TL, mB)), r_A_ddot)
     B_L = V.add(V.sub(B_L, pA_dd), pB_dd)
     B_L = V.sub(B_L, V.cross(V.add(wd_ON, V.cross(w_ON, w_EO)), rL_vec))
     B_L = V.sub(B_L, V.cross(w_EN, V.cross(w_EN, rL_vec)))
     B_L = V.sub(B_L, V.scale(2.0, V.cross(w_EN, (0.0, 0.0, r_L_dot))))
-    return r_A, a_D, wdA, wdB, C_EA, p_A, pA_dd, r_B, B_L, w_ON, wd_ON, w_EN
+    return r_A, a_D, wdA, wdB, C_EA, p_A, pA_dd, r_B, B_L, w_ON, wd_ON, w_EN, a_J_A
+
+
+@jit
+def zonal_gravity(x, C_EN, p):
+    """The zonal part of gravity a_J at ``x`` (F_E tuples, m/s^2): the polar axis n3 in F_E is column 3 of C_EN."""
+    return zonal_acceleration_t(x, V.col(C_EN, 2), p.mu, p.zonal_radius, p.zonal_J, p.zonal_degree)
 
 
 @jit
@@ -186,13 +204,14 @@ def global_rates(y, T0, TL, r_L, r_L_dot, f_L_O, p):
 def rates_in_frames(y, l, h, r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, T0, TL, r_L, r_L_dot, f_L_O, p,
                     osculating_frame):
     """:func:`global_rates` for frames already evaluated (``frames_t``'s outputs)."""
-    r_A, a_D, wdA, wdB, C_EA, p_A, pA_dd, r_B, B_L, w_ON, wd_ON, w_EN = body_chain(
+    r_A, a_D, wdA, wdB, C_EA, p_A, pA_dd, r_B, B_L, w_ON, wd_ON, w_EN, a_J_A = body_chain(
         r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, y[S.QUAT_A], y[S.OMEGA_A], y[S.QUAT_B], y[S.OMEGA_B], r_L,
         r_L_dot, T0, TL, p, osculating_frame,
     )
     B_L = V.add(B_L, V.mv(C_EO, f_L_O))
+    a_pert = V.add(a_D, a_J_A) if p.zonal_degree >= 2 else a_D
     g = np.empty(S.N_GLOBAL)
-    g[0], g[1], g[2], g[3], g[4], g[5] = gauss_equations_t(y[S.ORBIT], V.tmv(C_EO, a_D), l, h, r)
+    g[0], g[1], g[2], g[3], g[4], g[5] = gauss_equations_t(y[S.ORBIT], V.tmv(C_EO, a_pert), l, h, r)
     g[6], g[7], g[8], g[9] = quat_rate_t(y[S.QUAT_A], y[S.OMEGA_A])
     g[10], g[11], g[12] = wdA
     g[13], g[14], g[15], g[16] = quat_rate_t(y[S.QUAT_B], y[S.OMEGA_B])
@@ -203,21 +222,67 @@ def rates_in_frames(y, l, h, r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, T0, TL, r_L
 
 
 @jit
-def osculating_correction(C_EO, w_ON, wd_ON, w_EO, a_D_O, r, h):
+def osculating_correction(C_EO, C_EN, w_ON, wd_ON, w_EO, a_D_O, r, h, p):
     """F_O's rates with the disturbance terms the paper drops (docs/model/paper-notes.md, item 6).
 
-    ``omega_ON += (r a_D2 / h) o3`` and ``omega_ON' += (a_D1 / r) o2`` for the
-    tether's acceleration of A in F_O components ``a_D_O``; the derivative of
-    the o3 term is left out (docs/model/end-coupling.md, condition 1).
+    ``omega_ON += lambda o3`` with ``lambda = r a_D2 / h`` and ``omega_ON' += (a_D1 / r) o2``
+    for the disturbance of A's orbit in F_O components ``a_D_O`` (the tether's
+    and the zonal gravity's), from the Keplerian ``omega_ON``, ``omega_ON'``.
+    The derivative ``lambda' o3`` is added for the zonal part of lambda
+    (:func:`zonal_frame_rate`); for the tether's part it is left out
+    (docs/model/end-coupling.md, condition 1).
 
     Returns
     -------
     tuple
         ``(omega_ON, omega_dot_ON, omega_EN)`` (rad/s, rad/s^2, rad/s), F_E tuples.
     """
-    w_ON = V.add(w_ON, V.scale(r * a_D_O[1] / h, V.col(C_EO, 2)))
+    o3 = V.col(C_EO, 2)
+    lam = r * a_D_O[1] / h
+    if p.zonal_degree >= 2:
+        wd_ON = V.add(wd_ON, V.scale(zonal_frame_rate(C_EO, C_EN, wd_ON, a_D_O, lam, r, h, p), o3))
+    w_ON = V.add(w_ON, V.scale(lam, o3))
     wd_ON = V.add(wd_ON, V.scale(a_D_O[0] / r, V.col(C_EO, 1)))
     return w_ON, wd_ON, V.add(w_ON, w_EO)
+
+
+@jit
+def zonal_frame_turn(elements, C_EO, C_EN, p):
+    """lambda_J = r a_J2 / h: F_O's turn about o3 under the zonal gravity alone (rad/s), from the elements.
+
+    The part of the osculating frame's rates that the state fixes without
+    the tether's reaction: what the diagnostics add to the Keplerian rates.
+    """
+    l, h, r, _, _, _ = kepler_frame_t(elements, p.mu)
+    return r * V.dot(zonal_gravity(V.scale(r, V.col(C_EO, 2)), C_EN, p), V.col(C_EO, 1)) / h
+
+
+#: Time step of the directional difference of the zonal gravity along A's velocity (s): 8 m at 7.7 km/s,
+#: a truncation of (8 m / r)^2 ~ 1e-12 relative and a rounding of ~1e-10 relative
+ZONAL_RATE_STEP = 1e-3
+
+
+@jit
+def zonal_frame_rate(C_EO, C_EN, wd_ON_kepler, a_D_O, lam, r, h, p):
+    """lambda_J': the rate of the zonal gravity's part ``lambda_J = r a_J2 / h`` of F_O's turn about o3 (rad/s^2).
+
+    ``lambda_J' = [r' a_J2 + r (a_J' . o2) - r lambda (a_J . o1)] / h - lambda_J h' / h``
+    with ``o2' = -lambda o1``, ``h' = r a_D1`` and ``r' = -omega_ON2' r^3 / (2 h)``
+    (eq. 6: ``omega_ON2' = -2 mu e sin(nu) / r^3``, ``r' = mu e sin(nu) / h``). The
+    rate of the field along A's path, ``a_J' = (grad a_J) v_A`` with
+    ``v_A = (h / r) o1 + r' o3``, is a central difference of step
+    :data:`ZONAL_RATE_STEP` (docs/model/equations.md#zonal-gravity).
+    """
+    o1, o2, o3 = V.col(C_EO, 0), V.col(C_EO, 1), V.col(C_EO, 2)
+    r_dot = -V.dot(wd_ON_kepler, o2) * r * r * r / (2.0 * h)
+    r_A = V.scale(r, o3)
+    v_A = V.add(V.scale(h / r, o1), V.scale(r_dot, o3))
+    a_J = zonal_gravity(r_A, C_EN, p)
+    dt = ZONAL_RATE_STEP
+    a_J_dot = V.scale(0.5 / dt, V.sub(zonal_gravity(V.add(r_A, V.scale(dt, v_A)), C_EN, p),
+                                      zonal_gravity(V.sub(r_A, V.scale(dt, v_A)), C_EN, p)))
+    aJ2 = V.dot(a_J, o2)
+    return (r_dot * aJ2 + r * V.dot(a_J_dot, o2) - r * lam * V.dot(a_J, o1)) / h - r * aJ2 / h * (r * a_D_O[0]) / h
 
 
 @jit
@@ -393,11 +458,29 @@ def rotating_frame_terms(w_EN, wd_EN):
 
 
 @jit
-def pointwise_loads(y, tether, p, r_A, p_A, uniform, w_EN, wd_EN, u_E, mu_M, k_lorentz, C_EO, f_T_O, has_load):
+def field_at(R, RR, u_E, C_EF, fld, t):
+    """B at the F_E position ``R`` (``RR = |R|^2``) at time t (F_E tuple, T).
+
+    The dipole of eq. (23) about ``u_E`` (F_E) when ``fld.sh_degree`` is 0;
+    else the IGRF main field (:func:`edt_dynamics.igrf.main_field_t`) in the
+    Earth-fixed axes that ``C_EF`` (ECEF -> F_E) turns into F_E.
+    """
+    if fld.sh_degree == 0:
+        return dipole_field_t(fld.mu_M, u_E, R, RR)
+    B = main_field_t(V.tmv(C_EF, R), fld.sh_g, fld.sh_h, fld.sh_g_rate, fld.sh_h_rate, t, fld.sh_radius,
+                     fld.sh_degree)
+    return V.mv(C_EF, B)
+
+
+@jit
+def pointwise_loads(y, tether, p, fld, t, r_A, p_A, uniform, w_EN, wd_EN, C_EN, u_E, C_EF, k_lorentz, C_EO,
+                    f_T_O, has_load):
     """Integrand of the tether rows at the quadrature points, weighted, in the basis layout.
 
     ``f = g(R_T) - g(r_A) - uniform + k r' x B - (w' x r + w x (w x r) + 2 w x r_dot) [+ f_T]``
     with ``uniform = T(0)/m_A + p_A''`` and ``k = i / rho``; and ``T / rho``.
+    g is the point mass plus the zonal terms (:func:`zonal_gravity`) and B
+    the field of :func:`field_at` (``u_E``, ``C_EF``: :func:`_lorentz`).
 
     Parameters
     ----------
@@ -424,7 +507,10 @@ def pointwise_loads(y, tether, p, r_A, p_A, uniform, w_EN, wd_EN, u_E, mu_M, k_l
     fields, rates = basis_fields(tether.b_ptr, tether.b_idx, tether.b_val, y, tether.n_q)
     W, A = rotating_frame_terms(w_EN, wd_EN)
     rA2 = V.dot(r_A, r_A)
-    gA = V.scale(mu / (rA2 * math.sqrt(rA2)), r_A)
+    gA = V.scale(mu / (rA2 * math.sqrt(rA2)), r_A)  # -g(r_A)
+    zonal = p.zonal_degree >= 2
+    if zonal:
+        gA = V.sub(gA, zonal_gravity(r_A, C_EN, p))
     dA = V.add(r_A, p_A)
     for j in range(P):  # quadrature point j
         pos = (fields[j], fields[P + j], fields[2 * P + j], fields[3 * P + j], fields[4 * P + j], fields[5 * P + j])
@@ -433,10 +519,12 @@ def pointwise_loads(y, tether, p, r_A, p_A, uniform, w_EN, wd_EN, u_E, mu_M, k_l
         R = V.add(dA, r)
         RR = V.dot(R, R)
         f = V.sub(V.sub(gA, V.scale(mu / (RR * math.sqrt(RR)), R)), uniform)
+        if zonal:
+            f = V.add(f, zonal_gravity(R, C_EN, p))
         f = V.sub(V.sub(f, V.mv(A, r)), V.scale(2.0, V.mv(W, vel[:3])))
         du, dv, dw = pos[3], pos[4], pos[5]
         if k_lorentz != 0.0:
-            f = V.add(f, V.scale(k_lorentz, V.cross((du, dv, 1.0 + dw), dipole_field_t(mu_M, u_E, R, RR))))
+            f = V.add(f, V.scale(k_lorentz, V.cross((du, dv, 1.0 + dw), field_at(R, RR, u_E, C_EF, fld, t))))
         if has_load:
             f = V.add(f, V.mv(C_EO, (f_T_O[0, j], f_T_O[1, j], f_T_O[2, j])))
         force, norm, _ = axial_force(EA, c, du, dv, dw, vel[3], vel[4], vel[5], slack)
@@ -449,9 +537,14 @@ def pointwise_loads(y, tether, p, r_A, p_A, uniform, w_EN, wd_EN, u_E, mu_M, k_l
 
 @jit
 def _lorentz(t, C_EN, p, fld):
-    """``(k, u_E)``: the Lorentz coefficient i / rho (A m / kg; 0 with the field off) and the dipole axis in F_E."""
+    """``(k, u_E, C_EF)``: the Lorentz coefficient i / rho (A m / kg; 0 with the field off), the dipole axis in
+    F_E, and the DCM from Earth-fixed axes to F_E (``C_EN rot3(theta_G)^T``; the identity for the dipole path)."""
     k_lorentz = fld.current / p.rho if fld.mu_M != 0.0 else 0.0
-    return k_lorentz, V.mv(C_EN, dipole_axis_N(fld.u_ECEF, fld.rotation_rate, fld.greenwich_angle, t))
+    u_E = V.mv(C_EN, dipole_axis_N(fld.u_ECEF, fld.rotation_rate, fld.greenwich_angle, t))
+    if fld.sh_degree == 0:
+        return k_lorentz, u_E, ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+    G = rot3_t(fld.greenwich_angle + fld.rotation_rate * t)  # F_N -> ECEF
+    return k_lorentz, u_E, V.mm(C_EN, (V.col(G, 0), V.col(G, 1), V.col(G, 2)))
 
 
 @jit
@@ -464,9 +557,9 @@ def _model(t, y, yp, use_yp, tether, p, fld, f_T_O, f_L_O, has_load):
     src = yp if use_yp else g_dot
     wd_EN = omega_dot_EN_t(wd_ON, w_ON, w_EO, y[S.LIBRATION_STATE], src[S.ALPHA_DOT], src[S.BETA_DOT])
     pA_dd = attachment_acceleration(C_EA, V.vec(src[S.OMEGA_A]), V.vec(y[S.OMEGA_A]), V.vec(p.pA))
-    k_lorentz, u_E = _lorentz(t, C_EN, p, fld)
-    g = pointwise_loads(y, tether, p, r_A, p_A, V.add(a_D, pA_dd), w_EN, wd_EN, u_E, fld.mu_M, k_lorentz, C_EO,
-                        f_T_O, has_load)
+    k_lorentz, u_E, C_EF = _lorentz(t, C_EN, p, fld)
+    g = pointwise_loads(y, tether, p, fld, t, r_A, p_A, V.add(a_D, pA_dd), w_EN, wd_EN, C_EN, u_E, C_EF, k_lorentz,
+                        C_EO, f_T_O, has_load)
     return g_dot, g, B_L[2], TL
 
 
@@ -483,7 +576,9 @@ def _model_consistent(t, y, yp, tether, p, fld, f_T_O, f_L_O, has_load):
 
     The tether rows' uniform term ``-a_D int N_i ds`` takes a_D from the
     element rates in ``y'`` (:func:`disturbance_from_element_rates`), which
-    equal Gauss's with ``a_D = R0 / m_A`` at the solution: so the tether rows
+    equal Gauss's with ``a_D = R0 / m_A`` at the solution (plus the zonal
+    gravity at G_A, which is subtracted: it is paired with the tether's own
+    zonal gravity in the integrand, docs/model/equations.md#zonal-gravity): so the tether rows
     depend on the global states only, not on the coordinates of the first
     element that R0 depends on, and the Newton matrix keeps a border of the
     24 globals.
@@ -497,20 +592,25 @@ def _model_consistent(t, y, yp, tether, p, fld, f_T_O, f_L_O, has_load):
     l, h, r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN = frames_t(y[S.ORBIT], y[S.LIBRATION_STATE], p.mu)
     a_D_O = disturbance_from_element_rates(y[S.ORBIT], yp[S.ORBIT], l, h, r, p.mu)  # = R0 / m_A at the solution
     if p.osculating_frame:
-        w_ON, wd_ON, w_EN = osculating_correction(C_EO, w_ON, wd_ON, w_EO, a_D_O, r, h)
+        w_ON, wd_ON, w_EN = osculating_correction(C_EO, C_EN, w_ON, wd_ON, w_EO, a_D_O, r, h, p)
     wd_EN = omega_dot_EN_t(wd_ON, w_ON, w_EO, y[S.LIBRATION_STATE], yp[S.ALPHA_DOT], yp[S.BETA_DOT])
     pA_body = V.vec(p.pA)
     C_EA = V.mm(C_EN, quat_to_dcm_t(y[S.QUAT_A]))
     p_A = V.mv(C_EA, pA_body)
     pA_dd = attachment_acceleration(C_EA, V.vec(yp[S.OMEGA_A]), V.vec(y[S.OMEGA_A]), pA_body)
     r_A = V.scale(r, V.col(C_EO, 2))
-    k_lorentz, u_E = _lorentz(t, C_EN, p, fld)
-    g = pointwise_loads(y, tether, p, r_A, p_A, pA_dd, w_EN, wd_EN, u_E, fld.mu_M, k_lorentz, C_EO, f_T_O,
-                        has_load)
+    k_lorentz, u_E, C_EF = _lorentz(t, C_EN, p, fld)
+    g = pointwise_loads(y, tether, p, fld, t, r_A, p_A, pA_dd, w_EN, wd_EN, C_EN, u_E, C_EF, k_lorentz, C_EO,
+                        f_T_O, has_load)
     R0, RL, a_D = end_reactions(g, yp, tether, p)
     g_dot, _, _, _, _, _, _, _, _, _, _, B_L = rates_in_frames(
         y, l, h, r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, R0, RL, p.L + w_L, w_L_dot, f_L_O, p, False)
-    return g_dot, g, B_L[2], RL, V.mv(C_EO, a_D_O) if p.force_on_orbit else ZERO3
+    if not p.force_on_orbit:
+        return g_dot, g, B_L[2], RL, ZERO3
+    a_D_E = V.mv(C_EO, a_D_O)
+    if p.zonal_degree >= 2:  # the element rates hold the whole disturbance: the tether's part is the rest
+        a_D_E = V.sub(a_D_E, zonal_gravity(r_A, C_EN, p))
+    return g_dot, g, B_L[2], RL, a_D_E
 
 
 @jit

@@ -45,12 +45,19 @@ class Dipole:
     greenwich_angle: float
 
     @classmethod
-    def from_environment(cls, env: EnvironmentParameters) -> Dipole:
-        g = np.array([env.igrf_g11_nT, env.igrf_h11_nT, env.igrf_g10_nT]) * 1e-9
+    def from_environment(cls, env: EnvironmentParameters, main_field=None, greenwich_angle=None) -> Dipole:
+        """The dipole of ``environment.igrf_*_nT``, or of the degree-1 terms of ``main_field``
+        (:class:`edt_dynamics.igrf.MainField`, at its epoch) if given; ``greenwich_angle`` (rad) overrides the
+        environment's (the epoch's sidereal angle)."""
+        theta = env.greenwich_angle if greenwich_angle is None else greenwich_angle
+        if main_field is None:
+            g = np.array([env.igrf_g11_nT, env.igrf_h11_nT, env.igrf_g10_nT]) * 1e-9
+        else:
+            g = np.array([main_field.g[1, 1], main_field.h[1, 1], main_field.g[1, 0]])
         norm = float(np.linalg.norm(g))
         if norm == 0.0 or not env.magnetic_field:
-            return cls(0.0, np.array([0.0, 0.0, 1.0]), env.rotation_rate, env.greenwich_angle)
-        return cls(env.earth_radius**3 * norm, -g / norm, env.rotation_rate, env.greenwich_angle)
+            return cls(0.0, np.array([0.0, 0.0, 1.0]), env.rotation_rate, theta)
+        return cls(env.earth_radius**3 * norm, -g / norm, env.rotation_rate, theta)
 
     @property
     def tilt(self) -> float:

@@ -38,12 +38,15 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from . import gravity
 from . import kernels as K
 from . import residual_callback as RC
 from . import state as S
+from .frames import rot3
+from .igrf import IGRF_RADIUS, MainField, gmst_1982, main_field
 from .jacobian import ColouredJacobian
-from .magnetic import Dipole
-from .parameters import SimulationConfig
+from .magnetic import Dipole, dipole_field
+from .parameters import SimulationConfig, epoch_datetime
 from .records import FieldParams, ModelParams, PackedModel
 from .tether import amm, fem
 from .tether.discretisation import TetherDiscretisation, basis_coupling
@@ -144,7 +147,12 @@ class EDTModel:
         self.config = config
         self.tether: TetherDiscretisation = DISCRETISATIONS[config.discretization.method](config)
         self.layout = S.StateLayout(self.tether.n_q)
-        self.dipole = Dipole.from_environment(config.environment)
+        env = config.environment
+        #: the IGRF main field at the epoch, or None (the dipole path: no epoch, or the field off)
+        self.main_field = (MainField.at(epoch_datetime(env.epoch), env.field_degree)
+                           if env.epoch and env.magnetic_field else None)
+        self.dipole = Dipole.from_environment(env, self.main_field, self.greenwich_angle(env))
+        self.zonal_degree = gravity.degree_of(env)
         tp = config.tether
         self.L = tp.length
         self.EA = tp.axial_stiffness
@@ -162,11 +170,17 @@ class EDTModel:
             pA=np.array(config.body_a.attachment, dtype=float), pB=np.array(config.body_b.attachment, dtype=float),
             force_on_orbit=self.opts.tether_force_on_orbit, tether_torques=self.opts.tether_torques,
             gravity_gradient=self.opts.gravity_gradient_torque,
-            osculating_frame=self.opts.orbital_frame == "osculating",
+            osculating_frame=self.opts.orbital_frame == "osculating", zonal_degree=self.zonal_degree,
+            zonal_radius=env.gravity_radius, zonal_J=gravity.zonal_coefficients(self.zonal_degree),
         )
+        mf = self.main_field
+        no_sh = np.zeros((14, 14))
         field = FieldParams(mu_M=self.dipole.mu_M, u_ECEF=np.asarray(self.dipole.u_ECEF, dtype=float),
                             rotation_rate=self.dipole.rotation_rate, greenwich_angle=self.dipole.greenwich_angle,
-                            current=config.scenario.current)
+                            current=config.scenario.current, sh_degree=0 if mf is None else mf.degree,
+                            sh_radius=IGRF_RADIUS, sh_g=no_sh if mf is None else mf.g,
+                            sh_h=no_sh if mf is None else mf.h, sh_g_rate=no_sh if mf is None else mf.g_rate,
+                            sh_h_rate=no_sh if mf is None else mf.h_rate)
         self.tether_arrays = self.tether.kernel_arrays(self.consistent)
         self._packed = PackedModel(self.params, field, self.tether_arrays)
         self._field = field
@@ -176,6 +190,23 @@ class EDTModel:
         self._jacobian = None  # see coloured_jacobian
         self._sparsity = None  # see jacobian_sparsity
         self.forcing = forcing
+
+    @staticmethod
+    def greenwich_angle(env) -> float:
+        """theta_G at t = 0 (rad): the IAU 1982 GMST of ``environment.epoch``, else ``environment.greenwich_angle``."""
+        return gmst_1982(epoch_datetime(env.epoch)) if env.epoch else env.greenwich_angle
+
+    @property
+    def paper_environment(self) -> bool:
+        """True for the paper's Earth: point-mass gravity and the dipole without an epoch (what the MMS covers)."""
+        return self.zonal_degree == 0 and self.main_field is None
+
+    def magnetic_field_N(self, t: float, R_N: np.ndarray) -> np.ndarray:
+        """B at inertial positions ``R_N`` ((3, n), m) at time t, F_N components ((3, n), T): the kernels' field."""
+        if self.main_field is None:
+            return dipole_field(self.dipole.mu_M, self.dipole.axis_N(t), R_N)
+        G = rot3(self.dipole.greenwich_angle + self.dipole.rotation_rate * t)  # F_N -> ECEF
+        return G.T @ main_field(self.main_field, G @ R_N, t)
 
     @property
     def forcing(self):
@@ -191,6 +222,9 @@ class EDTModel:
 
     @forcing.setter
     def forcing(self, forcing) -> None:
+        if forcing is not None and not self.paper_environment:
+            raise ValueError("the manufactured solutions are for the paper's Earth: environment.gravity: point_mass, "
+                             "no environment.epoch")
         self._forcing = forcing
         compiled = getattr(forcing, "compiled", None)
         self._compiled = compiled(self) if compiled is not None else None

@@ -14,6 +14,7 @@ range, e.g. ``tether.length = -1.0 is out of range: must be > 0 (m)``.
 from __future__ import annotations
 
 import dataclasses
+import datetime
 import math
 import numbers
 from dataclasses import dataclass, field
@@ -41,6 +42,21 @@ class ParameterError(ValueError):
         err.key = f"{prefix}.{self.key}"
         ValueError.__init__(err, f"{prefix}.{self.args[0]}")
         return err
+
+
+#: Years covered by IGRF-14 (models 1900.0 to 2025.0, secular variation to 2030.0)
+IGRF_FIRST_YEAR, IGRF_END_YEAR = 1900, 2030
+
+
+def epoch_datetime(text: str) -> datetime.datetime:
+    """An ISO 8601 UTC date-time (``2026-12-18T00:00:00Z``) as an aware datetime; ParameterError if it is not one."""
+    try:
+        when = datetime.datetime.fromisoformat(text.replace("Z", "+00:00").replace("z", "+00:00"))
+    except ValueError:
+        raise ParameterError("epoch", f" = {text!r} is not an ISO 8601 date-time (e.g. 2026-12-18T00:00:00Z)") from None
+    if when.tzinfo is None:
+        raise ParameterError("epoch", f" = {text!r} must give its time zone (UTC: end it with Z)")
+    return when.astimezone(datetime.timezone.utc)
 
 
 def param(
@@ -115,6 +131,9 @@ class Validated:
                 for k, item in enumerate(value):
                     _check_number(f"{f.name}[{k}]", item, meta, want_int=False)
                 object.__setattr__(self, f.name, tuple(float(v) for v in value))
+            elif isinstance(f.default, str):
+                if not isinstance(value, str):
+                    raise ParameterError(f.name, f" = {value!r} must be a string")
             elif isinstance(f.default, bool):
                 if not isinstance(value, (bool, np_bool)):
                     raise ParameterError(f.name, f" = {value!r} must be true or false")
@@ -221,6 +240,36 @@ class EnvironmentParameters(Validated):
     igrf_h11_nT: float = param(4545.5, ge=-1e5, le=1e5, units="nT",
                                doc="IGRF degree-1 coefficient h11 (IGRF-14, epoch 2025.0)")
     magnetic_field: bool = param(True, doc="Include the geomagnetic field (Lorentz force)")
+    gravity: str = param(
+        "point_mass", choices=("point_mass", "j2", "zonal"),
+        doc="Earth's gravity: point_mass (the paper's -mu r / r^3); j2; or zonal, J2..J_zonal_degree "
+        "(EGM2008, edt_dynamics.gravity; docs/model/equations.md#zonal-gravity)",
+    )
+    zonal_degree: int = param(6, ge=2, le=6, doc="Highest zonal degree n of J_n with gravity: zonal")
+    gravity_radius: float = param(6_378_136.3, gt=6e6, lt=7e6, units="m",
+                                  doc="Reference radius of the zonal coefficients (EGM2008)")
+    field_degree: int = param(
+        1, ge=1, le=13,
+        doc="Degree of the geomagnetic field: 1 = the tilted dipole of eq. (23) from igrf_*_nT (no epoch), "
+        "or the IGRF-14 spherical-harmonic main field at the epoch (docs/model/equations.md#igrf-main-field)",
+    )
+    epoch: str = param(
+        "", doc="UTC date and time of sim t = 0, ISO 8601 (e.g. 2026-12-18T00:00:00Z); empty = none (the paper "
+        "profile: free greenwich_angle, dipole from igrf_*_nT). With an epoch the Greenwich angle is the IAU 1982 "
+        "GMST of the epoch and the field is IGRF-14 at the epoch with linear secular variation",
+    )
+
+    def _check_consistency(self) -> None:
+        if self.epoch:
+            when = epoch_datetime(self.epoch)  # raises on a malformed date
+            if not IGRF_FIRST_YEAR <= when.year < IGRF_END_YEAR:
+                raise ParameterError("epoch", f" = {self.epoch!r} is outside IGRF-14: must be in "
+                                     f"[{IGRF_FIRST_YEAR}, {IGRF_END_YEAR})")
+            if self.greenwich_angle != 0.0:
+                raise ParameterError("greenwich_angle", f" = {self.greenwich_angle!r} must be 0 with an epoch "
+                                     "(the Greenwich angle is then the epoch's sidereal time)")
+        elif self.field_degree > 1:
+            raise ParameterError("field_degree", f" = {self.field_degree} needs an epoch (environment.epoch)")
 
 
 @dataclass(frozen=True)

@@ -29,13 +29,18 @@ import numpy as np
 
 from ._jit import jit
 
-#: Parameters of the tether, the bodies and the model options (m, N, N s, kg/m, m^3/s^2, kg, kg m^2, m; flags).
+#: Parameters of the tether, the bodies and the model options (m, N, N s, kg/m, m^3/s^2, kg, kg m^2, m; flags);
+#: the zonal gravity: highest degree (0 = point mass), reference radius (m) and J_n by degree (7,) (edt_dynamics.gravity).
 ModelParams = namedtuple("ModelParams", (
     "L", "EA", "c", "rho", "slack", "mu", "mA", "mB", "IA", "IB", "pA", "pB",
     "force_on_orbit", "tether_torques", "gravity_gradient", "osculating_frame",
+    "zonal_degree", "zonal_radius", "zonal_J",
 ))
-#: Dipole strength (T m^3), Earth-fixed axis (-), Earth rotation rate (rad/s), Greenwich angle at t = 0 (rad), current (A).
-FieldParams = namedtuple("FieldParams", ("mu_M", "u_ECEF", "rotation_rate", "greenwich_angle", "current"))
+#: Dipole strength (T m^3), Earth-fixed axis (-), Earth rotation rate (rad/s), Greenwich angle at t = 0 (rad), current (A);
+#: the IGRF main field (edt_dynamics.igrf): degree (0 = the dipole), reference radius (m), g_nm, h_nm at t = 0 (T)
+#: and their rates (T/s), (14, 14) each.
+FieldParams = namedtuple("FieldParams", ("mu_M", "u_ECEF", "rotation_rate", "greenwich_angle", "current",
+                                         "sh_degree", "sh_radius", "sh_g", "sh_h", "sh_g_rate", "sh_h_rate"))
 #: The discretisation's arrays (see TetherDiscretisation.kernel_arrays) and the mass matrix's CSR arrays.
 TetherArrays = namedtuple("TetherArrays", (
     "n_q", "ends", "tip", "tip_row", "b_ptr", "b_idx", "b_val", "bt_ptr", "bt_idx", "bt_val", "s", "weights",
@@ -45,13 +50,14 @@ TetherArrays = namedtuple("TetherArrays", (
 
 #: Every field by kind: header integers (``int``, ``bool``), float scalars, and int / float array segments.
 LAYOUT = {
-    "int": ("n_q", "tip_row", "n_points"),
+    "int": ("n_q", "tip_row", "n_points", "zonal_degree", "sh_degree"),
     "bool": ("slack", "force_on_orbit", "tether_torques", "gravity_gradient", "osculating_frame", "consistent"),
     "float": ("L", "EA", "c", "rho", "mu", "mA", "mB", "tip_scale", "mu_M", "rotation_rate", "greenwich_angle",
-              "current"),
+              "current", "zonal_radius", "sh_radius"),
     "iarray": ("b_ptr", "b_idx", "bt_ptr", "bt_idx", "m_ptr", "m_idx"),
     "farray": ("b_val", "bt_val", "m_val", "s", "weights", "ends", "tip", "end_test", "IA", "IB", "pA", "pB",
-               "u_ECEF", "end_phi", "end_dphi", "end_mass", "end_gamma", "gamma"),
+               "u_ECEF", "end_phi", "end_dphi", "end_mass", "end_gamma", "gamma", "zonal_J", "sh_g", "sh_h",
+               "sh_g_rate", "sh_h_rate"),
 }
 
 _Slots = namedtuple("_Slots", [name for kind in LAYOUT.values() for name in kind])
@@ -123,6 +129,12 @@ def _farr(fb, ib, slot):
 
 
 @jit
+def _sh(fb, ib, slot):
+    """A (14, 14) coefficient table ``[n, m]`` of the IGRF main field."""
+    return _farr(fb, ib, slot).reshape((14, 14))
+
+
+@jit
 def unpack(fb, ib):
     """``(ModelParams, FieldParams, TetherArrays)`` from the arrays of :func:`pack` (views into them)."""
     n_q, P = _int(ib, SLOT.n_q), _int(ib, SLOT.n_points)
@@ -131,11 +143,14 @@ def unpack(fb, ib):
         mu=fb[SLOT.mu], mA=fb[SLOT.mA], mB=fb[SLOT.mB], IA=_farr(fb, ib, SLOT.IA), IB=_farr(fb, ib, SLOT.IB),
         pA=_farr(fb, ib, SLOT.pA), pB=_farr(fb, ib, SLOT.pB), force_on_orbit=_flag(ib, SLOT.force_on_orbit),
         tether_torques=_flag(ib, SLOT.tether_torques), gravity_gradient=_flag(ib, SLOT.gravity_gradient),
-        osculating_frame=_flag(ib, SLOT.osculating_frame),
+        osculating_frame=_flag(ib, SLOT.osculating_frame), zonal_degree=_int(ib, SLOT.zonal_degree),
+        zonal_radius=fb[SLOT.zonal_radius], zonal_J=_farr(fb, ib, SLOT.zonal_J),
     )
     field = FieldParams(
         mu_M=fb[SLOT.mu_M], u_ECEF=_farr(fb, ib, SLOT.u_ECEF), rotation_rate=fb[SLOT.rotation_rate],
-        greenwich_angle=fb[SLOT.greenwich_angle], current=fb[SLOT.current],
+        greenwich_angle=fb[SLOT.greenwich_angle], current=fb[SLOT.current], sh_degree=_int(ib, SLOT.sh_degree),
+        sh_radius=fb[SLOT.sh_radius], sh_g=_sh(fb, ib, SLOT.sh_g), sh_h=_sh(fb, ib, SLOT.sh_h),
+        sh_g_rate=_sh(fb, ib, SLOT.sh_g_rate), sh_h_rate=_sh(fb, ib, SLOT.sh_h_rate),
     )
     tether = TetherArrays(
         n_q=n_q, ends=_farr(fb, ib, SLOT.ends).reshape((6, n_q)), tip=_farr(fb, ib, SLOT.tip),

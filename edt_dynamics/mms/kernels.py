@@ -106,7 +106,7 @@ def manufactured_forcing(a, lib, lib_dd, Sv, Ss, Sss, Sv_end, Ss_end, s, y_glob,
     r_L = p.L + a[2][0] * Sv_end[2, 1]
     r_L_dot = a[2][1] * Sv_end[2, 1]
     r_L_ddot = a[2][2] * Sv_end[2, 1]
-    r_A, a_D, wdA, wdB, C_EA, p_A, pA_dd, r_B, B_L, w_ON, wd_ON, w_EN = body_chain(
+    r_A, a_D, wdA, wdB, C_EA, p_A, pA_dd, r_B, B_L, w_ON, wd_ON, w_EN, _ = body_chain(
         r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, y_glob[S.QUAT_A], y_glob[S.OMEGA_A], y_glob[S.QUAT_B],
         y_glob[S.OMEGA_B], r_L, r_L_dot, T0, TL, p, p.osculating_frame,
     )
