@@ -53,6 +53,11 @@ edt_sim:
       igrf_g11_nT: -1410.3
       igrf_h11_nT: 4545.5
       magnetic_field: true
+      gravity: point_mass
+      zonal_degree: 6
+      gravity_radius: 6378136.3
+      field_degree: 1
+      epoch: ''
     discretization:
       method: fem
       num_elements: 10

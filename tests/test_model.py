@@ -28,10 +28,17 @@ def generic_state(model, seed=1):
     return y
 
 
-@pytest.fixture(scope="module", params=["consistent", "paper"])
+#: the environment of config/mission.yaml: zonal gravity and the IGRF field at an epoch
+MISSION_ENVIRONMENT = {"gravity": "zonal", "zonal_degree": 6, "field_degree": 13, "epoch": "2026-12-18T00:00:00Z"}
+
+
+@pytest.fixture(scope="module", params=[("consistent", {}), ("paper", {}), ("consistent", MISSION_ENVIRONMENT),
+                                        ("paper", MISSION_ENVIRONMENT)],
+                ids=["consistent", "paper", "consistent-mission", "paper-mission"])
 def model(request):
+    coupling, environment = request.param
     return EDTModel(SimulationConfig().replace(discretization={"num_elements": 4},
-                                               model={"end_coupling": request.param}))
+                                               model={"end_coupling": coupling}, environment=environment))
 
 
 def test_residual_vanishes_on_the_explicit_derivative(model):

@@ -1,0 +1,97 @@
+# Mission profile: the paper's Table 1 tether and bodies in the Earth a mission analyst expects (issue 15,
+# items 2-3): zonal gravity J2..J6 (EGM2008) on the bodies, along the tether and in F_O's rates, and the
+# IGRF-14 main field to degree 13 at an epoch (sim t = 0 at 2026-12-18T00:00:00Z; Greenwich angle from the
+# epoch's IAU 1982 GMST; linear secular variation). docs/model/equations.md#zonal-gravity and #igrf-main-field.
+# config/default.yaml stays the paper's scenario (point-mass Earth, degree-1 dipole, no epoch).
+# Orbit: 400 km, I = 51.6 deg, e = 0.002. The orbit state is still the paper's classical elements, whose
+# Gauss equations are singular at e = 0 and I = 0 (docs/model/paper-notes.md, item 7; the nonsingular state
+# is issue 15, item 1): J2 moves the osculating eccentricity by about +-1.4e-3 within each orbit at 400 km,
+# so e = 0.002 keeps it well clear of zero (the lowest osculating e of e0 = 0.001 was 5e-4), and I > 0.
+# Not yet here: OML current (the current is commanded, scenario.current), drag (issue 15, items 4-5).
+# Use with:  edt-run --config config/mission.yaml   or   --ros-args --params-file config/mission.yaml
+# Keep floats written as floats (20000.0, not 20000): ROS parameter types are strict.
+edt_sim:
+  ros__parameters:
+    tether:
+      length: 20000.0
+      youngs_modulus: 70000000000.0
+      diameter: 0.001
+      linear_density: 0.0025
+      damping: 0.06
+      slack: true
+    body_a:
+      mass: 500.0
+      inertia:
+      - 300.0
+      - 400.0
+      - 200.0
+      attachment:
+      - 0.0
+      - 0.0
+      - 1.0
+    body_b:
+      mass: 50.0
+      inertia:
+      - 30.0
+      - 40.0
+      - 20.0
+      attachment:
+      - 0.0
+      - 0.0
+      - -0.1
+    orbit:
+      semi_major_axis: 6778137.0
+      eccentricity: 0.002
+      inclination_deg: 51.6
+      raan_deg: 0.0
+      arg_periapsis_deg: 0.0
+      true_anomaly_deg: 0.0
+    environment:
+      mu: 398600441800000.0
+      earth_radius: 6371200.0
+      rotation_rate: 7.2921159e-05
+      greenwich_angle: 0.0
+      igrf_g10_nT: -29350.0
+      igrf_g11_nT: -1410.3
+      igrf_h11_nT: 4545.5
+      magnetic_field: true
+      gravity: zonal
+      zonal_degree: 6
+      gravity_radius: 6378136.3
+      field_degree: 13
+      epoch: '2026-12-18T00:00:00Z'
+    discretization:
+      method: fem
+      num_elements: 10
+      transverse_modes: 3
+      longitudinal_modes: 3
+      longitudinal_basis: orthonormal
+      quadrature: gauss
+      quadrature_points: 0
+    integrator:
+      method: ida
+      rtol: 1.0e-08
+      atol: 1.0e-08
+      max_step: 0.0
+    scenario:
+      current: 1.0
+      duration: 27768.0
+      output_interval: 10.0
+      initial_tether: stretched
+    model:
+      tether_force_on_orbit: true
+      tether_torques: true
+      gravity_gradient_torque: true
+      orbital_frame: osculating
+      end_coupling: consistent
+    health:
+      check_interval: 30.0
+      slack_warn: 0.0
+      slack_error: 0.5
+      body_rate_warn: 0.05
+      body_rate_error: 0.5
+      tension_error: 235.0
+      libration_warn_deg: 45.0
+      energy_warn: 1.0e-06
+      energy_error: 1.0e-05
+      policy: report

@@ -1,0 +1,45 @@
+"""config/mission.yaml: the paper's tether with zonal gravity and the IGRF-14 field at an epoch (issue 15)."""
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from edt_dynamics.config import load_config
+from edt_dynamics.parameters import SimulationConfig
+from edt_dynamics.simulation import Simulation
+
+ROOT = Path(__file__).resolve().parents[1]
+MISSION = ROOT / "config" / "mission.yaml"
+
+
+def test_mission_yaml_lists_every_field_and_turns_the_effects_on():
+    params = yaml.safe_load(MISSION.read_text())["edt_sim"]["ros__parameters"]
+    cfg = load_config(MISSION)
+    for section in SimulationConfig.SECTIONS:
+        assert list(params[section]) == [f.name for f in dataclasses.fields(getattr(cfg, section))], section
+    env = cfg.environment
+    assert (env.gravity, env.zonal_degree, env.field_degree) == ("zonal", 6, 13)
+    assert env.epoch.startswith("2026-12-18")
+    # the classical elements are singular at e = 0 and I = 0 (paper-notes item 7): a margin against J2's
+    # +-1.4e-3 swing of the osculating eccentricity
+    assert cfg.orbit.eccentricity >= 1e-3 and cfg.orbit.inclination_deg > 0.0
+    # everything else is the paper's scenario
+    assert cfg.replace(orbit={"eccentricity": 0.001}, scenario={"duration": 5553.6},
+                       environment={"gravity": "point_mass", "field_degree": 1, "epoch": ""}) == SimulationConfig()
+
+
+def test_default_yaml_is_the_paper_profile():
+    cfg = load_config(ROOT / "config" / "default.yaml")
+    assert cfg.environment.gravity == "point_mass" and cfg.environment.field_degree == 1
+    assert cfg.environment.epoch == ""
+
+
+def test_the_mission_profile_runs_healthy_for_ten_minutes():
+    cfg = load_config(MISSION).replace(discretization={"num_elements": 4})
+    sim = Simulation(cfg)
+    traj = sim.run(600.0, 60.0)
+    assert sim.health.worst == "ok", sim.health.summary()
+    assert np.all(np.isfinite(traj.y))
+    assert sim.model.field.sh_degree == 13 and sim.model.params.zonal_degree == 6
