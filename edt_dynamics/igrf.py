@@ -113,6 +113,23 @@ def gmst_1982(when: datetime.datetime) -> float:
     return (seconds % 86400.0) * (2.0 * math.pi / 86400.0)
 
 
+def _recursion_coefficients() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The constants of the Schmidt recursions: ``(2n - 1) / sqrt(n^2 - m^2)``, ``sqrt((n - 1)^2 - m^2) / sqrt(n^2 - m^2)``
+    for n > m, and ``sqrt((2m - 1) / (2m))`` for the diagonal (m >= 2)."""
+    a1, a2, diag = np.zeros((MAX_DEGREE + 1,) * 2), np.zeros((MAX_DEGREE + 1,) * 2), np.zeros(MAX_DEGREE + 1)
+    for m in range(MAX_DEGREE + 1):
+        if m >= 2:
+            diag[m] = math.sqrt((2.0 * m - 1.0) / (2.0 * m))
+        for n in range(m + 1, MAX_DEGREE + 1):
+            a1[n, m] = (2.0 * n - 1.0) / math.sqrt(n * n - m * m)
+            a2[n, m] = math.sqrt((n - 1.0) ** 2 - m * m) / math.sqrt(n * n - m * m)
+    return a1, a2, diag
+
+
+#: compiled in as constants: the square roots are most of the recursion's cost
+_A1, _A2, _DIAG = _recursion_coefficients()
+
+
 @jit
 def main_field_t(x, g, h, g_rate, h_rate, t, radius, degree):
     """B = -grad V at the Earth-fixed position ``x`` at sim time ``t``, Earth-fixed components (tuples, T).
@@ -143,7 +160,7 @@ def main_field_t(x, g, h, g_rate, h_rate, t, radius, degree):
         if m == 1:
             diag, d_diag = 1.0, ct  # P_1^1 = sin(theta)
         elif m >= 2:
-            k = math.sqrt((2.0 * m - 1.0) / (2.0 * m))
+            k = _DIAG[m]
             diag, d_diag = k * st * diag, k * (ct * diag * st + st * d_diag)  # P_m^m = k sin P_{m-1}^{m-1}
         pr = st if m >= 1 else 1.0  # P = pr * (carried value)
         Q2 = dP2 = 0.0  # degree n - 2
@@ -153,10 +170,9 @@ def main_field_t(x, g, h, g_rate, h_rate, t, radius, degree):
             if n == m:
                 Q, dP = diag, d_diag
             else:
-                a1, a2 = 2.0 * n - 1.0, math.sqrt((n - 1.0) ** 2 - m * m)
-                inv = 1.0 / math.sqrt(n * n - m * m)
-                Q = (a1 * ct * Q1 - a2 * Q2) * inv
-                dP = (a1 * (ct * dP1 - st * pr * Q1) - a2 * dP2) * inv
+                a1, a2 = _A1[n, m], _A2[n, m]
+                Q = a1 * ct * Q1 - a2 * Q2
+                dP = a1 * (ct * dP1 - st * pr * Q1) - a2 * dP2
                 Q2, dP2, Q1, dP1 = Q1, dP1, Q, dP
             if n >= 1:
                 gnm, hnm = g[n, m] + g_rate[n, m] * t, h[n, m] + h_rate[n, m] * t
