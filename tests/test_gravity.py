@@ -161,3 +161,43 @@ def test_bad_gravity_settings_fail_naming_the_key(changes, key):
     with pytest.raises(ParameterError) as err:
         SimulationConfig().replace(environment=changes)
     assert err.value.key == key and "\n" not in str(err.value)
+
+
+@pytest.mark.slow
+def test_the_energy_floor_with_j2_is_the_work_of_the_tethers_lambda_dot():
+    """The tolerance-independent floor (0.061 J per orbit) is the work of the term F_O's rates still leave
+    out: the derivative of the tether's part of the turn about o3, lambda_T = r a_D2 / h - lambda_J
+    (docs/model/end-coupling.md, condition 1). Its missing fictitious force m (lambda_T' o3) x r on B and the
+    tether, integrated along the run (800 samples), accounts for E - E0 (sign aside): peak 0.067 J, within
+    0.014 J along the orbit, correlation 0.986 (0.025 J and 0.945 with 200 samples: the difference quotient
+    of lambda_T is the limit)."""
+    from edt_dynamics import kernels as K
+    from edt_dynamics import state as S
+    from edt_dynamics.diagnostics import snapshot
+    from edt_dynamics.model import make_frames
+
+    cfg = _conservative("j2", 1e-11)
+    sim = Simulation(cfg)
+    model, n = sim.model, 800
+    traj = sim.run(5553.6, 5553.6 / n)
+    E = np.array([total_energy(model, y)["total"] for y in traj.y])
+    lam_T, power = [], []
+    for t, y in zip(traj.t, traj.y, strict=True):
+        fr = make_frames(y[S.ORBIT], y[S.LIBRATION_STATE], model.mu)
+        a_D = K.disturbance_from_element_rates(y[S.ORBIT], model.rhs(t, y)[S.ORBIT], fr.l, fr.h, fr.r, model.mu)
+        lam_T.append(fr.r * a_D[1] / fr.h - K.zonal_frame_turn(y[S.ORBIT], fr.C_EO, fr.C_EN, model.params))
+    lam_T_dot = np.gradient(np.array(lam_T), traj.t)
+    for k, (t, y) in enumerate(zip(traj.t, traj.y, strict=True)):
+        fr = make_frames(y[S.ORBIT], y[S.LIBRATION_STATE], model.mu)
+        snap = snapshot(model, y, model.tether.s, yp=model.rhs(t, y))
+        d_N = fr.C_EN.T @ (lam_T_dot[k] * fr.C_EO[:, 2])
+        p = cfg.body_b.mass * np.cross(d_N, snap.r_B_N - snap.P_A_N) @ snap.v_B_N
+        rel = snap.R_T_N - snap.P_A_N[:, None]
+        p += model.rho * np.sum(model.tether.weights * np.sum(np.cross(d_N[:, None], rel, axis=0) * snap.V_T_N, axis=0))
+        power.append(p)
+    power = np.array(power)
+    work = np.concatenate([[0.0], np.cumsum(0.5 * (power[1:] + power[:-1]) * np.diff(traj.t))])
+    drift = E - E[0]
+    assert np.abs(drift).max() > 0.03  # J: the floor is there
+    assert np.abs(drift + work).max() < 0.3 * np.abs(drift).max()  # 0.014 J of 0.067 J measured
+    assert np.corrcoef(drift, -work)[0, 1] > 0.95  # 0.986 measured
