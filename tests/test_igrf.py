@@ -149,3 +149,21 @@ def test_bad_field_settings_fail_in_one_line_naming_the_key(changes, key):
     with pytest.raises(ParameterError) as err:
         SimulationConfig().replace(environment=changes)
     assert err.value.key == key and "\n" not in str(err.value)
+
+
+def test_a_degree_1_run_at_an_epoch_is_the_dipole_run_with_the_epochs_coefficients_and_angle():
+    """End to end: the spherical-harmonic path (degree 1, epoch) against eq. (23)'s path with the epoch's
+    degree-1 coefficients and GMST, over 1200 s. They differ by the secular variation (1e-8 of the field
+    over the run) and rounding: 1.2e-10 rad in beta (of 0.032 rad) and 5e-6 m in a measured."""
+    from edt_dynamics.simulation import Simulation
+
+    field = MainField.at(EPOCHS[2], 1)
+    base = SimulationConfig().replace(discretization={"num_elements": 4})
+    harmonic = base.replace(environment={"epoch": "2026-12-18T00:00:00Z", "field_degree": 1})
+    dipole = base.replace(environment={"igrf_g10_nT": field.g[1, 0] * 1e9, "igrf_g11_nT": field.g[1, 1] * 1e9,
+                                       "igrf_h11_nT": field.h[1, 1] * 1e9, "greenwich_angle": gmst_1982(EPOCHS[2])})
+    y_h, y_d = (Simulation(c).run(1200.0, 1200.0).y[-1] for c in (harmonic, dipole))
+    libration = y_h[S.LIBRATION_STATE][:2]
+    assert np.abs(libration).max() > 0.01  # rad: the current has tilted the tether
+    assert np.abs(libration - y_d[S.LIBRATION_STATE][:2]).max() < 1e-7 * np.abs(libration).max()
+    assert abs(y_h[0] - y_d[0]) < 1e-3  # m

@@ -4,9 +4,12 @@ import dataclasses
 from pathlib import Path
 
 import numpy as np
+import pytest
 import yaml
 
 from edt_dynamics.config import load_config
+from edt_dynamics.mms.manufactured import ManufacturedForcing, fem_solution
+from edt_dynamics.model import EDTModel
 from edt_dynamics.parameters import SimulationConfig
 from edt_dynamics.simulation import Simulation
 
@@ -43,3 +46,13 @@ def test_the_mission_profile_runs_healthy_for_ten_minutes():
     assert sim.health.worst == "ok", sim.health.summary()
     assert np.all(np.isfinite(traj.y))
     assert sim.model.field.sh_degree == 13 and sim.model.params.zonal_degree == 6
+
+
+def test_the_manufactured_solutions_refuse_a_non_paper_earth():
+    """The MMS forcing is written for the paper's point-mass Earth and dipole: refused otherwise, not silently wrong."""
+    cfg = load_config(MISSION).replace(discretization={"num_elements": 2})
+    for environment in ({"gravity": "j2", "field_degree": 1, "epoch": ""}, {"gravity": "point_mass"}):
+        with pytest.raises(ValueError, match="paper's Earth"):
+            EDTModel(cfg.replace(environment=environment), ManufacturedForcing(fem_solution(cfg)))
+    paper = SimulationConfig().replace(discretization={"num_elements": 2})
+    assert EDTModel(paper, ManufacturedForcing(fem_solution(paper))).forcing is not None
