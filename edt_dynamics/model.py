@@ -174,13 +174,11 @@ class EDTModel:
             zonal_radius=env.gravity_radius, zonal_J=gravity.zonal_coefficients(self.zonal_degree),
         )
         mf = self.main_field
-        no_sh = np.zeros((14, 14))
+        g, h, g_rate, h_rate = (mf.g, mf.h, mf.g_rate, mf.h_rate) if mf else (np.zeros((14, 14)),) * 4
         field = FieldParams(mu_M=self.dipole.mu_M, u_ECEF=np.asarray(self.dipole.u_ECEF, dtype=float),
                             rotation_rate=self.dipole.rotation_rate, greenwich_angle=self.dipole.greenwich_angle,
-                            current=config.scenario.current, sh_degree=0 if mf is None else mf.degree,
-                            sh_radius=IGRF_RADIUS, sh_g=no_sh if mf is None else mf.g,
-                            sh_h=no_sh if mf is None else mf.h, sh_g_rate=no_sh if mf is None else mf.g_rate,
-                            sh_h_rate=no_sh if mf is None else mf.h_rate)
+                            current=config.scenario.current, sh_degree=mf.degree if mf else 0,
+                            sh_radius=IGRF_RADIUS, sh_g=g, sh_h=h, sh_g_rate=g_rate, sh_h_rate=h_rate)
         self.tether_arrays = self.tether.kernel_arrays(self.consistent)
         self._packed = PackedModel(self.params, field, self.tether_arrays)
         self._field = field
