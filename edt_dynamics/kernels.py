@@ -481,6 +481,11 @@ def pointwise_loads(y, tether, p, fld, t, r_A, p_A, uniform, w_EN, wd_EN, C_EN, 
     with ``uniform = T(0)/m_A + p_A''`` and ``k = i / rho``; and ``T / rho``.
     g is the point mass plus the zonal terms (:func:`zonal_gravity`) and B
     the field of :func:`field_at` (``u_E``, ``C_EF``: :func:`_lorentz`).
+    The point mass and the dipole are evaluated in the main loop; the zonal
+    terms and the IGRF field, when on, in a second pass
+    (:func:`_environment_loads`): kept out of the main loop, their code would
+    make the paper profile's loop twice as slow (measured: 33 against 16 us
+    per residual at N_e = 32).
 
     Parameters
     ----------
@@ -508,10 +513,8 @@ def pointwise_loads(y, tether, p, fld, t, r_A, p_A, uniform, w_EN, wd_EN, C_EN, 
     W, A = rotating_frame_terms(w_EN, wd_EN)
     rA2 = V.dot(r_A, r_A)
     gA = V.scale(mu / (rA2 * math.sqrt(rA2)), r_A)  # -g(r_A)
-    zonal = p.zonal_degree >= 2
-    if zonal:
-        gA = V.sub(gA, zonal_gravity(r_A, C_EN, p))
     dA = V.add(r_A, p_A)
+    dipole = k_lorentz != 0.0 and fld.sh_degree == 0
     for j in range(P):  # quadrature point j
         pos = (fields[j], fields[P + j], fields[2 * P + j], fields[3 * P + j], fields[4 * P + j], fields[5 * P + j])
         vel = (rates[j], rates[P + j], rates[2 * P + j], rates[3 * P + j], rates[4 * P + j], rates[5 * P + j])
@@ -519,12 +522,10 @@ def pointwise_loads(y, tether, p, fld, t, r_A, p_A, uniform, w_EN, wd_EN, C_EN, 
         R = V.add(dA, r)
         RR = V.dot(R, R)
         f = V.sub(V.sub(gA, V.scale(mu / (RR * math.sqrt(RR)), R)), uniform)
-        if zonal:
-            f = V.add(f, zonal_gravity(R, C_EN, p))
         f = V.sub(V.sub(f, V.mv(A, r)), V.scale(2.0, V.mv(W, vel[:3])))
         du, dv, dw = pos[3], pos[4], pos[5]
-        if k_lorentz != 0.0:
-            f = V.add(f, V.scale(k_lorentz, V.cross((du, dv, 1.0 + dw), field_at(R, RR, u_E, C_EF, fld, t))))
+        if dipole:
+            f = V.add(f, V.scale(k_lorentz, V.cross((du, dv, 1.0 + dw), dipole_field_t(fld.mu_M, u_E, R, RR))))
         if has_load:
             f = V.add(f, V.mv(C_EO, (f_T_O[0, j], f_T_O[1, j], f_T_O[2, j])))
         force, norm, _ = axial_force(EA, c, du, dv, dw, vel[3], vel[4], vel[5], slack)
@@ -532,7 +533,28 @@ def pointwise_loads(y, tether, p, fld, t, r_A, p_A, uniform, w_EN, wd_EN, C_EN, 
         k = -wp * force / (norm * rho)  # -W T / rho, T = force r' / |r'|
         out[j], out[P + j], out[2 * P + j] = wp * f[0], wp * f[1], wp * f[2]
         out[3 * P + j], out[4 * P + j], out[5 * P + j] = k * du, k * dv, k * (1.0 + dw)
+    if p.zonal_degree >= 2 or (k_lorentz != 0.0 and fld.sh_degree != 0):
+        _environment_loads(out, fields, tether, p, fld, t, dA, r_A, C_EN, C_EF, k_lorentz)
     return out
+
+
+@jit
+def _environment_loads(out, fields, tether, p, fld, t, dA, r_A, C_EN, C_EF, k_lorentz):
+    """Add the zonal gravity difference ``a_J(R_T) - a_J(r_A)`` and the IGRF Lorentz force to ``out`` (weighted)."""
+    s, weights = tether.s, tether.weights
+    P = s.size
+    zonal, igrf = p.zonal_degree >= 2, k_lorentz != 0.0 and fld.sh_degree != 0
+    aJ_A = zonal_gravity(r_A, C_EN, p) if zonal else ZERO3
+    for j in range(P):
+        R = V.add(dA, (fields[j], fields[P + j], s[j] + fields[2 * P + j]))
+        f = V.sub(zonal_gravity(R, C_EN, p), aJ_A) if zonal else ZERO3
+        if igrf:
+            r1 = (fields[3 * P + j], fields[4 * P + j], 1.0 + fields[5 * P + j])
+            f = V.add(f, V.scale(k_lorentz, V.cross(r1, field_at(R, V.dot(R, R), ZERO3, C_EF, fld, t))))
+        wp = weights[j]
+        out[j] += wp * f[0]
+        out[P + j] += wp * f[1]
+        out[2 * P + j] += wp * f[2]
 
 
 @jit
