@@ -217,6 +217,24 @@ class EDTSimNode(Node):
             self.log = None
 
 
+def _spin(node: EDTSimNode) -> None:
+    """Spin until the run is done or a signal shuts the context down.
+
+    rclpy's own handlers: SIGINT and SIGTERM shut the context down, and the
+    log is finished by the caller either way. A signal that arrives while a
+    callback publishes makes that publish fail ("publisher's context is
+    invalid"): once the context is down that is the end of the run, not an
+    error (measured: about 1 SIGINT in 10 at a real-time factor of 50).
+    """
+    while rclpy.ok() and not node.done:
+        try:
+            rclpy.spin_once(node, timeout_sec=0.1)
+        except Exception:
+            if rclpy.ok():
+                raise
+            return
+
+
 def main(argv: list[str] | None = None) -> int:
     """Console entry point (``edt-sim`` / ``ros2 run edt_ros edt_sim``)."""
     argv = sys.argv if argv is None else argv
@@ -228,9 +246,7 @@ def main(argv: list[str] | None = None) -> int:
     node = None
     try:
         node = EDTSimNode()
-        # rclpy's own handlers: SIGINT and SIGTERM shut the context down; the log is finished below either way
-        while rclpy.ok() and not node.done:
-            rclpy.spin_once(node, timeout_sec=0.1)
+        _spin(node)
         if node.done:
             print(f"edt_sim: done at t = {node.sim.t:g} s, real-time factor {node.achieved_rtf():.0f}; "
                   f"log: {node.log_path or 'off'}", flush=True)
