@@ -1,7 +1,7 @@
 """The core package ``edt_dynamics`` is pure numpy/scipy/numba: no ROS, no logging formats.
 
-SPEC.md: "edt_dynamics/ pure numpy/scipy model: no ROS import anywhere (a test
-enforces it)". Two independent checks: a static scan of every module's import
+The README's layout: "edt_dynamics/ the model, pure numpy/scipy/numba (no ROS
+import; a test enforces it)". Two independent checks: a static scan of every module's import
 statements (comments and strings do not count), and a run of a small simulation
 in a fresh interpreter in which importing ROS packages is impossible.
 """
@@ -131,7 +131,7 @@ def test_core_runs_with_ros_blocked(tmp_path):
                       encoding="utf-8")
     env = dict(os.environ)
     # Let the ROS wheels' bootstrap .pth redo its re-exec in the child as for any
-    # fresh interpreter (ROS2-FROM-PYPI.md); LD_LIBRARY_PATH may stay.
+    # fresh interpreter; LD_LIBRARY_PATH may stay.
     env.pop("_ROS_WHEELS_BOOTSTRAP_COMPLETE", None)
     proc = subprocess.run([sys.executable, str(script)], env=env, cwd=tmp_path,
                           capture_output=True, text=True, timeout=600)

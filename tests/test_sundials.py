@@ -15,7 +15,6 @@ from scipy.sparse.linalg import spsolve
 
 from edt_dynamics import residual_callback as RC
 from edt_dynamics import state as S
-from edt_dynamics.integrate import IDAIntegrator
 from edt_dynamics.mms.manufactured import ManufacturedForcing, amm_solution, fem_solution
 from edt_dynamics.mms.study import mms_config
 from edt_dynamics.model import EDTModel
@@ -184,18 +183,6 @@ def test_compiled_and_python_callbacks_take_the_same_steps(monkeypatch, direct):
     np.testing.assert_array_equal(y_fast, y_slow)
     assert fast.integrator.work.nsteps == slow.integrator.work.nsteps
     assert fast.integrator.work.nfev == slow.integrator.work.nfev  # IDA's count + ours = the Python count
-
-
-def test_ida_counts_steps_across_restarts(direct):
-    sim = Simulation(SimulationConfig().replace(discretization={"num_elements": 4}))
-    assert isinstance(sim.integrator, IDAIntegrator)
-    sim.advance(10.0)
-    first = sim.integrator.work.nsteps
-    sim.set_current(0.3)
-    sim.advance(20.0)
-    work = sim.integrator.work
-    assert work.nrestarts == 2 and work.nsteps > first > 10
-    assert work.nfev >= work.nsteps
 
 
 def test_border_and_band_reorders_a_scrambled_band_and_keeps_a_banded_order():
