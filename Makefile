@@ -1,6 +1,6 @@
 # Developer and CI entry points. `make test` is what .ci/run calls.
 #
-#   make setup      .venv with the project (editable, [test,analyze] extras) and the ROS wheels
+#   make setup      .venv with the project (editable, [test,analyze,sweep] extras) and the ROS wheels
 #   make run        the simulator node on the default scenario -> results/edt_sim_<UTC>.mcap
 #   make run-core   the same scenario through the core alone -> results/default
 #   make test       fast test suite (CI=true unless set: a missing rclpy is an error)
@@ -36,7 +36,7 @@ setup: $(STAMP)
 $(STAMP): $(SETUP_INPUTS)
 	@test -x $(PY) || { echo "creating $(VENV) with $(PYTHON)"; $(PYTHON) -m venv $(VENV); }
 	$(PIP) install -q -c $(CONSTRAINTS) --upgrade pip
-	$(PIP) install -q -c $(CONSTRAINTS) -e '.[test,analyze]' -r requirements-ros.txt
+	$(PIP) install -q -c $(CONSTRAINTS) -e '.[test,analyze,sweep]' -r requirements-ros.txt
 	$(PIP) check
 	touch $@
 

@@ -82,6 +82,10 @@ edt_sim:
       duration: 5553.6
       output_interval: 10.0
       initial_tether: stretched
+      initial_alpha_deg: 0.0
+      initial_beta_deg: 0.0
+      initial_alpha_rate: 0.0
+      initial_beta_rate: 0.0
     model:
       orbit_state: classical
       tether_force_on_orbit: true

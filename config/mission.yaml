@@ -90,6 +90,10 @@ edt_sim:
       duration: 27768.0
       output_interval: 10.0
       initial_tether: stretched
+      initial_alpha_deg: 0.0
+      initial_beta_deg: 0.0
+      initial_alpha_rate: 0.0
+      initial_beta_rate: 0.0
     model:
       orbit_state: cartesian
       tether_force_on_orbit: true

@@ -135,6 +135,30 @@ def snapshot(model, y: np.ndarray, s: np.ndarray | None = None, yp: np.ndarray |
     )
 
 
+def tension_of_states(model, s: np.ndarray, q: np.ndarray, q_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Displacements and tension at points ``s`` for many states at once (what :class:`Sampler` gives, per state).
+
+    Parameters
+    ----------
+    model : EDTModel
+    s : (n,) array
+        Arclength points (m).
+    q, q_dot : (n_q,) or (n_q, k) arrays
+        Tether coordinates of one or ``k`` states and their rates.
+
+    Returns
+    -------
+    displacement : (3, n) or (3, n, k) array
+        u, v, w in F_E components (m).
+    tension : (n,) or (n, k) array
+        Kelvin-Voigt tension magnitude (N), negative in compression (zero there with ``tether.slack``).
+    """
+    pos, vel = model.tether.evaluate(s, q), model.tether.evaluate(s, q_dot)
+    T, _ = _signed_tension(model.EA, model.c, model.config.tether.slack, np.ascontiguousarray(pos.reshape(6, -1)),
+                           np.ascontiguousarray(vel.reshape(6, -1)))
+    return pos[0:3], T.reshape(pos.shape[1:])
+
+
 @jit
 def _signed_tension(EA: float, c: float, slack: bool, pos: np.ndarray, vel: np.ndarray):
     """Tension magnitude (negative in compression) and strain from the fields and their rates (rows 3-5: slopes)."""

@@ -1,8 +1,9 @@
 """Initial states (the defaults of docs/model/paper-notes.md): Keplerian elements, bodies aligned with F_O.
 
 At t = 0 both end bodies have their axes aligned with F_O and spin with the
-orbit rate about o2; the tether lies along o3 (alpha = beta = 0) at rest in
-F_E, either unstretched or with the quasi-static gravity-gradient strain.
+orbit rate about o2; the tether lies along e3, at rest in F_E, either
+unstretched or with the quasi-static gravity-gradient strain, and F_E starts
+at the libration angles and rates ``scenario.initial_*`` (default 0: along o3).
 """
 
 from __future__ import annotations
@@ -25,8 +26,15 @@ def initial_elements(cfg) -> np.ndarray:
     ])
 
 
-def initial_globals(cfg, libration=(0.0, 0.0, 0.0, 0.0)) -> np.ndarray:
-    """The 24 global states at t = 0."""
+def initial_libration(cfg) -> tuple[float, float, float, float]:
+    """``(alpha, beta, alpha_dot, beta_dot)`` at t = 0 from ``scenario.initial_*`` (rad, rad/s)."""
+    sc = cfg.scenario
+    return (math.radians(sc.initial_alpha_deg), math.radians(sc.initial_beta_deg),
+            sc.initial_alpha_rate, sc.initial_beta_rate)
+
+
+def initial_globals(cfg, libration=None) -> np.ndarray:
+    """The 24 global states at t = 0 (``libration`` default: :func:`initial_libration`)."""
     y = np.zeros(S.N_GLOBAL)
     elements = initial_elements(cfg)
     kin = orbit_kinematics(elements, cfg.environment.mu)
@@ -38,7 +46,7 @@ def initial_globals(cfg, libration=(0.0, 0.0, 0.0, 0.0)) -> np.ndarray:
     w = np.array([0.0, kin.h / kin.r**2, 0.0])
     y[S.QUAT_A], y[S.OMEGA_A] = q, w
     y[S.QUAT_B], y[S.OMEGA_B] = q, w
-    y[S.LIBRATION_STATE] = libration
+    y[S.LIBRATION_STATE] = initial_libration(cfg) if libration is None else libration
     return y
 
 

@@ -428,6 +428,16 @@ class ScenarioParameters(Validated):
         "stretched", choices=("stretched", "unstretched"),
         doc="stretched: quasi-static gravity-gradient strain; unstretched: u = v = w = 0",
     )
+    # The tether frame F_E starts tilted from F_O by these angles, the tether's shape in F_E as above and the
+    # bodies aligned with F_O (docs/model/frames-and-state.md); campaigns draw them (config/sweeps/).
+    initial_alpha_deg: float = param(0.0, gt=-90.0, lt=90.0, units="deg",
+                                     doc="In-plane libration angle alpha at t = 0")
+    initial_beta_deg: float = param(0.0, gt=-90.0, lt=90.0, units="deg",
+                                    doc="Out-of-plane libration angle beta at t = 0")
+    initial_alpha_rate: float = param(0.0, ge=-0.1, le=0.1, units="rad/s",
+                                      doc="Libration rate d(alpha)/dt at t = 0")
+    initial_beta_rate: float = param(0.0, ge=-0.1, le=0.1, units="rad/s",
+                                     doc="Libration rate d(beta)/dt at t = 0")
 
 
 @dataclass(frozen=True)
