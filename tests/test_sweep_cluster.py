@@ -1,0 +1,165 @@
+"""Campaigns on a real local Dask cluster (two worker processes on loopback): a worker killed mid-campaign,
+an interrupted campaign resumed, a recorded run re-run bit for bit, and ``edt-sweep`` as a user runs it."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pyarrow.parquet as pq
+import pytest
+
+from edt_sweep.campaign import local_cluster, prepare, run_campaign
+from edt_sweep.cli import main
+from edt_sweep.results import read_results
+from edt_sweep.spec import spec_from_dict
+
+distributed = pytest.importorskip("distributed")  # a declared test dependency: make setup installs it
+
+ROOT = Path(__file__).resolve().parents[1]
+#: 8 runs: 6 of ~1 s (N_e = 4, 6000 s), and 2 whose combination the model rejects (classical orbit at e = 0).
+CAMPAIGN = {
+    "name": "kill_test", "seed": 3,
+    "set": {"discretization.num_elements": 4, "model.orbit_state": "cartesian"},
+    "run": {"duration": 6000.0, "output_interval": 20.0},
+    "grid": {"model.orbit_state": ["cartesian", "classical"], "orbit.eccentricity": [0.001, 0.0],
+             "scenario.current": [0.5, 1.5]},
+}
+
+
+@pytest.fixture(scope="module")
+def client():
+    cluster = local_cluster(2)
+    with distributed.Client(cluster) as c:
+        yield c
+    cluster.close()
+
+
+def spec():
+    return spec_from_dict(CAMPAIGN, ROOT / "config")
+
+
+def raw_ids(out: Path) -> list[str]:
+    """Every run id written, duplicates included (the parts as they are on disk)."""
+    ids = []
+    for part in sorted((out / "results").glob("part-*.parquet")):
+        ids += pq.read_table(part, columns=["run_id"]).column("run_id").to_pylist()
+    return ids
+
+
+def test_a_worker_killed_mid_campaign_loses_no_run(client, tmp_path):
+    killed = {}
+
+    def kill_a_busy_worker(row):
+        if killed or row["status"] != "ok":
+            return
+        busy = {addr: keys for addr, keys in client.processing().items() if keys}
+        addr = next(iter(busy))
+        pid = client.run(os.getpid, workers=[addr])[addr]
+        killed.update(pid=pid, keys=list(busy[addr]))
+        os.kill(pid, signal.SIGKILL)
+
+    outcome = run_campaign(prepare(spec(), tmp_path), client, progress=False, on_row=kill_a_busy_worker)
+    assert killed, "no worker was busy after the first run: nothing was killed"
+    table = read_results(tmp_path)
+    assert sorted(table["run_id"]) == [f"r{k:05d}" for k in range(8)]
+    assert sorted(raw_ids(tmp_path)) == sorted(table["run_id"])  # each run written once
+    assert (table["status"] == "ok").sum() == 6 and (table["status"] == "invalid").sum() == 2
+    assert outcome.counts == {"ok": 6, "failed": 0, "invalid": 2} and outcome.done == 8
+    interrupted = [key.rsplit("-", 1)[-1] for key in killed["keys"]]
+    rows = table.set_index("run_id").loc[interrupted]
+    assert not rows["worker"].str.endswith(f":{killed['pid']}").any()  # they finished on another worker
+    assert table["worker"].nunique() >= 3  # the two first workers and the restarted one
+    invalid = table[table["status"] == "invalid"]
+    assert set(invalid["model.orbit_state"]) == {"classical"} and set(invalid["orbit.eccentricity"]) == {0.0}
+    assert invalid["error"].str.startswith("orbit.eccentricity = 0.0 is out of range").all()
+
+
+def test_an_interrupted_campaign_resumes_with_only_what_is_missing(client, tmp_path):
+    seen = []
+
+    def interrupt_after_two(row):
+        seen.append(row["run_id"])
+        if len(seen) == 2:
+            raise KeyboardInterrupt
+
+    first = run_campaign(prepare(spec(), tmp_path), client, progress=False, on_row=interrupt_after_two)
+    assert first.interrupted and first.done == 2
+    assert sorted(raw_ids(tmp_path)) == sorted(seen)  # what finished is on disk
+    with pytest.raises(Exception, match="already holds this campaign"):
+        prepare(spec(), tmp_path)
+    plan = prepare(spec(), tmp_path, resume=True)
+    assert sorted(set(f"r{k:05d}" for k in plan.todo) | set(seen)) == [f"r{k:05d}" for k in range(8)]
+    assert not set(f"r{k:05d}" for k in plan.todo) & set(seen)
+    second = run_campaign(plan, client, progress=False)
+    assert second.done == 8 - 2 and second.skipped == 2
+    assert sorted(read_results(tmp_path)["run_id"]) == [f"r{k:05d}" for k in range(8)]
+    assert len(raw_ids(tmp_path)) == 8
+    assert prepare(spec(), tmp_path, resume=True).todo == []  # a third time: nothing to do
+
+    # a recorded run, again in this process: every figure bit for bit
+    assert main(["rerun", "r00001", "--out", str(tmp_path), "--params", str(tmp_path / "r1.yaml")]) == 0
+    assert "num_elements: 4" in (tmp_path / "r1.yaml").read_text()
+    assert main(["rerun", "r00099", "--out", str(tmp_path)]) == 2
+
+
+def test_another_campaign_in_the_same_directory_is_refused(client, tmp_path):
+    run_campaign(prepare(spec_from_dict({**CAMPAIGN, "grid": {"scenario.current": [1.0]},
+                                         "run": {"duration": 100.0}}, ROOT / "config"), tmp_path), client,
+                 progress=False)
+    with pytest.raises(Exception, match="holds a different campaign"):
+        prepare(spec(), tmp_path, resume=True)
+
+
+def test_edt_sweep_command_on_its_own_local_cluster_and_on_an_existing_one(client, tmp_path):
+    campaign = tmp_path / "tiny.yaml"
+    campaign.write_text(f"name: tiny\nbase: {ROOT / 'config' / 'default.yaml'}\nseed: 5\n"
+                        "set: {discretization.num_elements: 2}\nrun: {duration: 100.0, output_interval: 10.0}\n"
+                        "grid: {scenario.current: [0.5, 1.0]}\n"
+                        "random: {samples: 2, axes: {tether.damping: {log_uniform: [0.02, 0.2]}}}\n")
+    out = tmp_path / "out"
+    env = {**os.environ, "PYTHONWARNINGS": "ignore"}
+    cmd = [sys.executable, "-m", "edt_sweep.cli", str(campaign), "--out", str(out), "--workers", "1"]
+    start = time.monotonic()
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env)
+    assert done.returncode == 0, done.stderr
+    assert "tiny: 4 runs in" in done.stdout and "4 ok, 0 failed, 0 invalid" in done.stdout
+    assert "4/4" in done.stderr  # the progress bar
+    names = sorted(p.name for p in (out / "plots").iterdir())
+    assert names == ["histograms.png", "vs_scenario_current.png", "vs_tether_damping.png"]  # one grid axis: no map
+    assert len(read_results(out)) == 4
+    again = subprocess.run(cmd + ["--resume"], capture_output=True, text=True, timeout=300, env=env)
+    assert again.returncode == 0 and "nothing to do" in again.stdout
+    assert time.monotonic() - start < 290
+
+    other = tmp_path / "other"
+    address = client.scheduler.address
+    assert address.startswith("tcp://127.0.0.1:")
+    done = subprocess.run([sys.executable, "-m", "edt_sweep.cli", str(campaign), "--out", str(other),
+                           "--scheduler", address, "--quiet", "--no-plots"], capture_output=True, text=True,
+                          timeout=300, env=env)
+    assert done.returncode == 0, done.stderr
+    assert f"the cluster at {address} of 2 workers" in done.stdout
+    assert read_results(other)["alpha_max_abs_deg"].tolist() == read_results(out)["alpha_max_abs_deg"].tolist()
+    assert not (other / "plots").exists()
+
+
+@pytest.mark.parametrize("args, text", [
+    (["no-such.yaml", "--out", "x"], "no-such.yaml: no such campaign file"),
+    (["{spec}", "--out", "x", "--workers", "0"], "--workers = 0 must be >= 1"),
+    (["{spec}", "--out", "x", "--retry-failed"], "--retry-failed needs --resume"),
+])
+def test_bad_command_lines_are_one_line(tmp_path, capsys, args, text):
+    campaign = tmp_path / "c.yaml"
+    campaign.write_text("grid: {tether.lenght: [1.0]}\n")
+    args = [a.replace("{spec}", str(ROOT / "config" / "sweeps" / "length_current.yaml")) for a in args]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert text in err and err.count("\n") == 1
+    assert main([str(campaign), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "grid.tether.lenght is not a parameter of 'tether'" in err and err.count("\n") == 1
