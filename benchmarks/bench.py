@@ -4,6 +4,7 @@
     python benchmarks/bench.py --quick    # smaller sizes, shorter runs
     python benchmarks/bench.py --load     # only the node under load (benchmarks/load.py), ~2 minutes
     python benchmarks/bench.py --mission  # only config/mission.yaml against the paper profile, N_e = 32
+    python benchmarks/bench.py --sweep    # only the campaign machinery (benchmarks/sweep.py), ~3 minutes
 
 Reference configuration = the paper's setup as one would first write it with
 this code: the paper's equations (pointwise end coupling, Keplerian frame
@@ -30,7 +31,8 @@ controller), the node's windowed and since-start figures, command intake,
 against the core alone on the same steps with a new current at every step.
 
 Output: a table ``what | size | time | ratio`` and ``benchmarks/results.json``
-(``--load``: ``benchmarks/results_load.json``, ``--mission``: ``benchmarks/results_mission.json``).
+(``--load``: ``benchmarks/results_load.json``, ``--mission``: ``benchmarks/results_mission.json``,
+``--sweep``: ``benchmarks/results_sweep.json``).
 """
 
 from __future__ import annotations
@@ -309,11 +311,31 @@ def node_load(quick: bool) -> None:
         ROWS[-1]["load"] = r
 
 
+def sweep_cost(quick: bool) -> None:
+    """edt-sweep's overhead per run against the bare core run, and runs per hour at 1 and 2 workers."""
+    from sweep import measure
+
+    r = measure(repeats=3 if quick else 5, campaign_repeats=4 if quick else 10)
+    row("bare core run, one orbit (Simulation.run)", "N_e=10", r["bare_s"], None, "median, in-process")
+    row("  the same run through edt_sweep.run.execute", "N_e=10", r["execute_s"], r["execute_s"] / r["bare_s"],
+        f"overhead {r['execute_overhead']:+.1%} (program loop, figures of merit, row)")
+    row("  the same run as a campaign task, 1 warm worker", "N_e=10", r["wall_per_run_s"],
+        r["wall_per_run_s"] / r["bare_s"], f"overhead {r['campaign_overhead']:+.1%} of the bare run here, "
+        f"{r['campaign_overhead_in_worker']:+.1%} of it in the worker ({r['bare_in_worker_s']:.3f} s) (Dask, "
+        f"transfer, figures, Parquet); worker wall {r['worker_wall_s']:.3f} s, core {r['worker_core_s']:.3f} s")
+    for s in r["scaling"]:
+        row(f"length_current.yaml, {s['workers']} worker{'s' if s['workers'] > 1 else ''}", f"{s['runs']} runs",
+            s["total_s"], None, f"{s['runs_per_hour']:.0f} runs/h with the cluster's start ({s['cluster_up_s']:.1f} s); "
+            f"{s['runs_per_hour_steady']:.0f} runs/h after it")
+    ROWS[-1]["sweep"] = r
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="smaller sizes and shorter runs")
     ap.add_argument("--load", action="store_true", help="only the node under load (node_load)")
     ap.add_argument("--mission", action="store_true", help="only the mission profile's cost (mission_cost)")
+    ap.add_argument("--sweep", action="store_true", help="only the campaign machinery's cost (sweep_cost)")
     ap.add_argument("--out", default=None, help="results file (default benchmarks/results.json, "
                                                 "with --load benchmarks/results_load.json)")
     ap.add_argument("--nice", type=int, default=0,
@@ -326,7 +348,7 @@ def main() -> int:
         except PermissionError:
             ap.error(f"--nice {args.nice}: not permitted (a negative niceness needs root)")
     quick = args.quick
-    only = "load" if args.load else "mission" if args.mission else ""
+    only = "load" if args.load else "mission" if args.mission else "sweep" if args.sweep else ""
     out = args.out or str(Path(__file__).with_name(f"results_{only}.json" if only else "results.json"))
 
     print(f"machine: {platform.processor() or platform.machine()}, python {platform.python_version()}, "
@@ -336,6 +358,8 @@ def main() -> int:
         print("|---|---|---|---|---|")
         if args.load:
             node_load(quick)
+        elif args.sweep:
+            sweep_cost(quick)
         else:
             mission_cost(quick)
         Path(out).write_text(json.dumps({"rows": ROWS, "quick": quick, "python": platform.python_version()}, indent=2))
