@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import logging
 import os
+import signal
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -37,10 +39,27 @@ PLUGIN = "edt-sweep-warm-up"
 
 
 class WarmUp(WorkerPlugin):
-    """Import the core and load its compiled code when a worker starts (again after a restart)."""
+    """Import the core and load its compiled code when a worker starts (again after a restart).
+
+    ``local``: the worker belongs to our own local cluster, so Ctrl-C at the terminal (SIGINT to the whole
+    process group) is for the client alone, which stops the campaign and the cluster in order; a worker of
+    someone else's cluster keeps its own handling.
+    """
+
+    def __init__(self, local: bool = False):
+        self.local = local
 
     def setup(self, worker) -> None:
+        if self.local:
+            _ignore_interrupt()
         warm_up()
+
+
+def _ignore_interrupt():
+    """Ignore SIGINT in this process (from its main thread only; elsewhere it cannot be changed); the previous handler."""
+    if threading.current_thread() is threading.main_thread():
+        return signal.signal(signal.SIGINT, signal.SIG_IGN)
+    return None
 
 
 def warm_up() -> float:
@@ -54,9 +73,18 @@ def warm_up() -> float:
 
 
 def local_cluster(workers: int) -> LocalCluster:
-    """``workers`` processes of one thread each, on loopback, no dashboard."""
-    return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                        dashboard_address=None, silence_logs=logging.ERROR)
+    """``workers`` processes of one thread each, on loopback, no dashboard.
+
+    The worker processes are started with SIGINT ignored (they inherit it), so that Ctrl-C reaches the
+    client only (see :class:`WarmUp`).
+    """
+    previous = _ignore_interrupt()
+    try:
+        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                            dashboard_address=None, silence_logs=logging.ERROR)
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
 
 
 @dataclass
@@ -84,37 +112,40 @@ class Plan:
     out: Path
     store: ResultStore
     todo: list[int]
+    spec_text: str | None = None
 
 
 def prepare(spec: CampaignSpec, out: str | Path, *, resume: bool = False, retry_failed: bool = False,
             spec_text: str | None = None) -> Plan:
-    """Open (or create) ``out`` for ``spec`` and list what is left to run; no cluster is needed for this.
+    """Check ``out`` for ``spec`` and list what is left to run; nothing is written, no cluster is needed.
 
     Raises :class:`~edt_sweep.results.CampaignExists` if ``out`` holds another campaign, or this one
-    without ``resume``.
+    without ``resume``. The directory is created when the campaign starts (:func:`run_campaign`).
     """
     store = ResultStore(out, spec)
-    done = store.open(resume, spec_text)
+    done = store.open(resume)
     retry = failed_ids(out) if retry_failed else set()
-    return Plan(spec, Path(out), store, pending(spec, done, retry))
+    return Plan(spec, Path(out), store, pending(spec, done, retry), spec_text)
 
 
-def run_campaign(plan: Plan, client: Client, *, progress: bool = True,
+def run_campaign(plan: Plan, client: Client, *, progress: bool = True, local: bool = False,
                  on_row: Callable[[dict], None] | None = None) -> Outcome:
     """Run the runs of ``plan`` on ``client``'s cluster; their rows go to the store as they finish.
 
     ``on_row`` is called with each row as it is recorded. Ctrl-C cancels the rest and keeps what finished.
+    ``local``: the cluster is our own :func:`local_cluster` (its workers leave Ctrl-C to the client).
     """
     start = time.perf_counter()
     spec, store, todo = plan.spec, plan.store, plan.todo
     outcome = Outcome(skipped=spec.size - len(todo))
     if not todo:
         return outcome
+    store.create(plan.spec_text)
     trajectories = None
     if spec.trajectories:
         from .trajectories import create_store
         trajectories = create_store(plan.out.resolve())
-    client.register_plugin(WarmUp(), name=PLUGIN)
+    client.register_plugin(WarmUp(local=local), name=PLUGIN)
     runs = [spec.run(k, trajectories) for k in todo]
     futures = client.map(execute, runs, key=[f"edt-run-{spec.digest()}-{r.run_id}" for r in runs], pure=False)
     by_key = {f.key: r for f, r in zip(futures, runs, strict=True)}

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import signal
 import sys
 from pathlib import Path
 
@@ -108,12 +109,24 @@ def campaign(args: argparse.Namespace) -> int:
         print(f"{PROG}: {spec.name}: {len(plan.todo)} of {spec.size} runs to do, {spec.duration:.1f} s each, on "
               f"{'the cluster at ' + args.scheduler if args.scheduler else 'a local cluster'} of {workers} "
               f"worker{'s' if workers != 1 else ''}; results in {out / 'results'}", flush=True)
-        outcome = run_campaign(plan, client, progress=not args.quiet)
+        _stop_on_terminate()
+        outcome = run_campaign(plan, client, progress=not args.quiet, local=cluster is not None)
     finally:
         client.close()
         if cluster is not None:
             cluster.close()
     return _report(spec, out, outcome, plots=not args.no_plots)
+
+
+def _stop_on_terminate() -> None:
+    """SIGTERM and SIGHUP stop the campaign as Ctrl-C does: the finished rows are flushed, the rest cancelled."""
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    for name in ("SIGTERM", "SIGHUP"):
+        if hasattr(signal, name):
+            signal.signal(getattr(signal, name), interrupt)
 
 
 def _report(spec, out: Path, outcome, plots: bool) -> int:

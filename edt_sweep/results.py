@@ -81,8 +81,8 @@ class ResultStore:
         self._last_flush = time.monotonic()
 
     # -- opening -------------------------------------------------------------------------------------------
-    def open(self, resume: bool, spec_text: str | None = None) -> set[str]:
-        """Create the directory, or take up the campaign in it; returns the run ids already recorded.
+    def open(self, resume: bool) -> set[str]:
+        """Check the directory for this campaign (nothing is written); returns the run ids already recorded.
 
         Raises
         ------
@@ -90,24 +90,29 @@ class ResultStore:
             ``DIR`` holds a campaign and ``resume`` is false, or holds a different campaign.
         """
         manifest = self.out / MANIFEST
+        if not manifest.exists():
+            return set()
+        data = json.loads(manifest.read_text())
+        if data.get("digest") != self.spec.digest():
+            raise CampaignExists(f"{self.out} holds a different campaign ({data.get('name')!r}, digest "
+                                 f"{data.get('digest')}; this one is {self.spec.digest()}): use a new --out")
+        done = recorded(self.out)
+        if not resume:
+            raise CampaignExists(f"{self.out} already holds this campaign ({len(done)} of {self.spec.size} "
+                                 "runs recorded): --resume to run the rest, or a new --out")
+        return done
+
+    def create(self, spec_text: str | None = None) -> None:
+        """Write the manifest (and the campaign file as given) if the directory has none yet."""
+        manifest = self.out / MANIFEST
+        self.dir.mkdir(parents=True, exist_ok=True)
         if manifest.exists():
-            data = json.loads(manifest.read_text())
-            if data.get("digest") != self.spec.digest():
-                raise CampaignExists(f"{self.out} holds a different campaign ({data.get('name')!r}, digest "
-                                     f"{data.get('digest')}; this one is {self.spec.digest()}): use a new --out")
-            done = recorded(self.out)
-            if not resume:
-                raise CampaignExists(f"{self.out} already holds this campaign ({len(done)} of {self.spec.size} "
-                                     "runs recorded): --resume to run the rest, or a new --out")
-            return done
-        self.out.mkdir(parents=True, exist_ok=True)
-        self.dir.mkdir(exist_ok=True)
+            return
         if spec_text is not None:
             (self.out / "spec.yaml").write_text(spec_text)
         _write_atomic(manifest, json.dumps({"format": FORMAT, "name": self.spec.name, "digest": self.spec.digest(),
                                             "runs": self.spec.size, "axes": self.spec.axes,
                                             "spec": self.spec.to_json()}, indent=1, default=str).encode())
-        return set()
 
     # -- writing -------------------------------------------------------------------------------------------
     def add(self, row: dict) -> None:

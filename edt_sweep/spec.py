@@ -42,7 +42,7 @@ from edt_dynamics.config import _RosLoader, config_from_flat, flatten, load_conf
 from edt_dynamics.orbit import orbital_period
 from edt_dynamics.parameters import ParameterError, SimulationConfig, describe_range
 
-from .program import PROGRAM_PARAMETERS, ProgramSpec, program_from_dict
+from .program import INTEGER_FIELDS, PROGRAM_PARAMETERS, ProgramSpec, program_from_dict
 
 TOP_KEYS = ("name", "base", "seed", "set", "run", "program", "grid", "random", "trajectories")
 DISTRIBUTIONS = ("uniform", "normal", "log_uniform")
@@ -88,6 +88,8 @@ class RunSpec:
         ``(campaign seed, index)``: the entropy of the run's command noise.
     trajectories : str or None
         The campaign's Zarr store path, when trajectories are kept.
+    program_error : str
+        Why a program axis's value is not allowed ("" if it is): the run is then invalid.
     """
 
     index: int
@@ -98,13 +100,16 @@ class RunSpec:
     output_interval: float
     seed: tuple[int, int]
     trajectories: str | None = None
+    program_error: str = ""
 
     @property
     def run_id(self) -> str:
         return run_id(self.index)
 
     def config(self) -> SimulationConfig:
-        """The validated model configuration (raises ParameterError for a bad combination)."""
+        """The validated model configuration (raises ParameterError for a bad combination or program value)."""
+        if self.program_error:
+            raise ParameterError(self.program_error.split(" ", 1)[0], " " + self.program_error.split(" ", 1)[1])
         return config_from_flat(self.flat)
 
 
@@ -167,11 +172,15 @@ class CampaignSpec:
         rng = np.random.default_rng(np.random.SeedSequence([self.seed, index, 0]))
         values.update({ax.key: ax.draw(rng) for ax in self.random})
         model = {k: v for k, v in values.items() if not k.startswith("program.")}
-        program = self.program.with_values({k[len("program."):]: v for k, v in values.items()
-                                            if k.startswith("program.")})
+        program, error = self.program, ""
+        try:  # a draw out of a program parameter's range fails its run, as a model parameter's does
+            program = program.with_values({k[len("program."):]: v for k, v in values.items()
+                                           if k.startswith("program.")})
+        except ParameterError as err:
+            error = str(err)
         return RunSpec(index=index, values=values, flat={**self.base_flat, **model}, program=program,
                        duration=self.duration, output_interval=self.output_interval, seed=(self.seed, index),
-                       trajectories=store if self.trajectories else None)
+                       trajectories=store if self.trajectories else None, program_error=error)
 
 
 def _grid_point(axes: list[list], point: int) -> tuple:
@@ -306,6 +315,8 @@ def _axis_key(name: str, cfg: SimulationConfig, program: ProgramSpec, where: str
         if attr not in PROGRAM_PARAMETERS.get(program.kind, ()):
             raise ParameterError(f"{where}.{name}", f" is not a parameter of program kind '{program.kind}': allowed "
                                  f"are {sorted(PROGRAM_PARAMETERS.get(program.kind, ()))}")
+        if where.startswith("random") and attr in INTEGER_FIELDS:
+            raise ParameterError(f"{where}.{name}", " is an integer parameter: random axes draw real numbers")
     else:
         f = _field_meta(name, cfg, where)
         if where.startswith("random") and not isinstance(f.default, float):

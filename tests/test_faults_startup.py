@@ -377,6 +377,8 @@ def test_the_analyze_extra_declares_the_mcap_libraries_pinned_in_constraints():
     pins = {line.split("==")[0].lower() for line in (REPO / "constraints.txt").read_text().splitlines()
             if "==" in line and not line.startswith("#")}
     assert extra <= pins
-    assert "'.[test,analyze]'" in (REPO / "Makefile").read_text()
+    assert "'.[test,analyze,sweep]'" in (REPO / "Makefile").read_text()
+    sweep = {req.split(">")[0].split("=")[0].split("[")[0].strip() for req in project["optional-dependencies"]["sweep"]}
+    assert sweep == {"dask", "pyarrow", "pandas", "zarr"} and sweep <= pins
     assert all(target.startswith("edt_ros.entry:") for name, target in project["scripts"].items()
                if name.replace("_", "-") in ("edt-sim", "edt-controller", "edt-play", "edt-analyze"))

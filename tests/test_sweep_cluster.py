@@ -73,7 +73,8 @@ def test_a_worker_killed_mid_campaign_loses_no_run(client, tmp_path):
     interrupted = [key.rsplit("-", 1)[-1] for key in killed["keys"]]
     rows = table.set_index("run_id").loc[interrupted]
     assert not rows["worker"].str.endswith(f":{killed['pid']}").any()  # they finished on another worker
-    assert table["worker"].nunique() >= 3  # the two first workers and the restarted one
+    client.wait_for_workers(2, timeout=60)  # the nanny restarted the killed one
+    assert killed["pid"] not in client.run(os.getpid).values()
     invalid = table[table["status"] == "invalid"]
     assert set(invalid["model.orbit_state"]) == {"classical"} and set(invalid["orbit.eccentricity"]) == {0.0}
     assert invalid["error"].str.startswith("orbit.eccentricity = 0.0 is out of range").all()
@@ -163,3 +164,37 @@ def test_bad_command_lines_are_one_line(tmp_path, capsys, args, text):
     assert main([str(campaign), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert "grid.tether.lenght is not a parameter of 'tether'" in err and err.count("\n") == 1
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_a_stopped_campaign_keeps_its_finished_runs(tmp_path, sig):
+    """SIGTERM to the client, or Ctrl-C (SIGINT to the whole process group, workers included), mid-campaign:
+    exit 130, every finished run in a readable table, and --resume runs exactly the rest."""
+    campaign = tmp_path / "c.yaml"
+    campaign.write_text(f"name: stop\nbase: {ROOT / 'config' / 'default.yaml'}\n"
+                        "set: {discretization.num_elements: 4}\nrun: {duration: 4000.0, output_interval: 20.0}\n"
+                        "grid: {scenario.current: {start: 0.2, stop: 2.0, num: 10}}\n")
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "edt_sweep.cli", str(campaign), "--out", str(out), "--workers", "1", "--no-plots"]
+    env = {**os.environ, "PYTHONWARNINGS": "ignore", "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                            start_new_session=True)
+    deadline = time.monotonic() + 120
+    while not list((out / "results").glob("part-*.parquet")) and time.monotonic() < deadline:  # a flush
+        time.sleep(0.2)
+    assert proc.poll() is None, proc.communicate()
+    time.sleep(0.5)
+    if sig == signal.SIGINT:
+        os.killpg(proc.pid, sig)
+    else:
+        proc.send_signal(sig)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130, stderr
+    assert "interrupted: the finished runs are in" in stderr and "Traceback" not in stderr
+    done = read_results(out)
+    assert 1 <= len(done) < 10 and (done["status"] == "ok").all()
+    again = subprocess.run(cmd + ["--resume", "--quiet"], capture_output=True, text=True, timeout=300, env=env)
+    assert again.returncode == 0, again.stderr
+    assert f"{10 - len(done)} of 10 runs to do" in again.stdout
+    table = read_results(out)
+    assert sorted(table["run_id"]) == [f"r{k:05d}" for k in range(10)] and len(raw_ids(out)) == 10

@@ -107,6 +107,8 @@ def test_base_and_set():
     ({"program": {"kind": "schedule", "steps": [[0, 1.0], [0, 2.0]]}}, "program.steps[1]", "increasing"),
     ({"program": {"kind": "damping", "current_min": 3.0}}, "program.current_min", "exceeds program.current_max"),
     ({"grid": {"program.k_alpha": [1.0]}}, "grid.program.k_alpha", "not a parameter of program kind 'constant'"),
+    ({"program": {"kind": "damping"}, "random": {"samples": 2, "axes": {"program.filter_stages": {"uniform": [1, 3]}}}},
+     "random.axes.program.filter_stages", "is an integer parameter"),
     ({"base": "no-such.yaml"}, "base", "no such params file"),
     ({"seed": -1}, "seed", ">= 0"),
     ({"set": {"tether.length": "long"}}, "set", "tether.length"),
@@ -125,6 +127,17 @@ def test_a_bad_combination_fails_only_its_run():
     assert [s.run(k).config().orbit.eccentricity for k in range(3)] == [0.001, 0.0, 0.001]
     with pytest.raises(ParameterError, match="orbit.eccentricity .* model.orbit_state"):
         s.run(3).config()
+
+
+def test_a_program_draw_out_of_range_fails_only_its_run():
+    s = spec(program={"kind": "damping"}, random={"samples": 50, "axes": {"program.k_alpha": {"normal": [0.0, 1e3]}}})
+    runs = s.runs()
+    bad = [r for r in runs if r.values["program.k_alpha"] < 0]
+    good = [r for r in runs if r.values["program.k_alpha"] >= 0]
+    assert bad and good
+    with pytest.raises(ParameterError, match=r"^program.k_alpha = -.* is out of range: must be >= 0"):
+        bad[0].config()
+    assert good[0].program.law["k_alpha"] == good[0].values["program.k_alpha"] and good[0].config()
 
 
 def test_bad_files(tmp_path):
