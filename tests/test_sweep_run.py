@@ -163,3 +163,43 @@ def test_trajectories_are_the_samples(tmp_path):
     assert np.array_equal(group["t"][:], np.arange(0.0, DURATION + 1e-9, 10.0))
     assert np.array_equal(group["y"][:], Y) and np.array_equal(group["current"][:], currents)
     assert group.attrs["names"][20] == "alpha"
+
+
+def test_rerun_compares_every_figure_and_says_which_differ(tmp_path, capsys):
+    """A campaign directory written without Dask (the store itself); rerun matches it, then a tampered row."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from edt_sweep.cli import main
+    from edt_sweep.results import ResultStore
+
+    spec = campaign(grid={"scenario.current": [0.5, 1.0]})
+    store = ResultStore(tmp_path, spec)
+    assert store.open(resume=False) == set()
+    store.create()
+    for run in spec.runs():
+        store.add(execute(run))
+    store.compact()
+    assert main(["rerun", "r00001", "--out", str(tmp_path)]) == 0
+    assert "every figure equals the recorded row" in capsys.readouterr().out
+    (part,) = (tmp_path / "results").glob("part-*.parquet")
+    table = pq.read_table(part)
+    alpha = table.column("alpha_max_abs_deg").to_pylist()
+    alpha[1] *= 1 + 1e-15
+    pq.write_table(table.set_column(table.schema.get_field_index("alpha_max_abs_deg"), "alpha_max_abs_deg",
+                                    pa.array(alpha)), part)
+    assert main(["rerun", "r00001", "--out", str(tmp_path)]) == 1
+    captured = capsys.readouterr()
+    assert "DIFFERS" in captured.out and "1 figures differ from the recorded row: alpha_max_abs_deg" in captured.err
+
+
+def test_missing_campaign_libraries_are_one_line(monkeypatch, capsys):
+    import sys
+
+    from edt_sweep.cli import main
+
+    monkeypatch.setitem(sys.modules, "distributed", None)
+    assert main(["x.yaml", "--out", "y"]) == 2
+    err = capsys.readouterr().err
+    assert "needs dask[distributed], pyarrow, pandas and zarr" in err and "pip install 'edt-sim[sweep]'" in err
+    assert err.count("\n") == 1
