@@ -3,6 +3,7 @@
 #   make setup      .venv with the project (editable, [test,analyze,sweep] extras) and the ROS wheels
 #   make run        the simulator node on the default scenario -> results/edt_sim_<UTC>.mcap
 #   make run-core   the same scenario through the core alone -> results/default
+#   make sweep      the length x current campaign on a local Dask cluster -> results/sweeps/length_current
 #   make test       fast test suite (CI=true unless set: a missing rclpy is an error)
 #   make test-slow  the slow verification studies (-m slow)
 #   make lint       ruff
@@ -26,7 +27,7 @@ STAMP  := $(VENV)/.setup-stamp
 CONSTRAINTS := constraints.txt
 SETUP_INPUTS := pyproject.toml $(CONSTRAINTS) requirements-ros.txt
 
-.PHONY: setup run run-core test test-slow lint bench clean distclean
+.PHONY: setup run run-core sweep test test-slow lint bench clean distclean
 
 setup: $(STAMP)
 
@@ -52,6 +53,10 @@ run: setup
 # The same scenario through the core alone (no ROS): summary + results/default/
 run-core: setup
 	$(VENV)/bin/edt-run --config config/default.yaml --out results/default
+
+# The grid example on a local Dask cluster; --resume: a second `make sweep` only runs what is missing.
+sweep: setup
+	$(VENV)/bin/edt-sweep config/sweeps/length_current.yaml --out results/sweeps/length_current --resume
 
 test: setup
 	CI=$${CI:-true} $(VENV)/bin/pytest -q

@@ -146,24 +146,41 @@ def run_campaign(plan: Plan, client: Client, *, progress: bool = True, local: bo
         from .trajectories import create_store
         trajectories = create_store(plan.out.resolve())
     client.register_plugin(WarmUp(local=local), name=PLUGIN)
-    runs = [spec.run(k, trajectories) for k in todo]
-    futures = client.map(execute, runs, key=[f"edt-run-{spec.digest()}-{r.run_id}" for r in runs], pure=False)
-    by_key = {f.key: r for f, r in zip(futures, runs, strict=True)}
+    digest, queue = spec.digest(), iter(todo)
+    in_flight: dict[str, RunSpec] = {}
+
+    def submit() -> list:
+        """The next run as a task (none when all are out); its RunSpec is built only now."""
+        index = next(queue, None)
+        if index is None:
+            return []
+        run = spec.run(index, trajectories)
+        key = f"edt-run-{digest}-{run.run_id}"
+        in_flight[key] = run
+        return [client.submit(execute, run, key=key, pure=False)]
+
+    # A bounded window of tasks: a million-run campaign holds a few dozen runs in memory, not a million
+    window = max(16, 4 * len(client.scheduler_info(n_workers=-1)["workers"]))
+    first = [f for _ in range(window) for f in submit()]
+    tasks = as_completed(first, with_results=True, raise_errors=False)
     bar = tqdm(total=len(todo), desc=spec.name, unit="run", disable=not progress, dynamic_ncols=True)
     try:
-        for future, result in as_completed(futures, with_results=True, raise_errors=False):
-            row = result if isinstance(result, dict) else _dask_failure(by_key[future.key], result)
+        for future, result in tasks:
+            run = in_flight.pop(future.key)
+            row = result if isinstance(result, dict) else _dask_failure(run, result)
+            future.release()
+            for nxt in submit():
+                tasks.add(nxt)
             store.add(row)
             _count(outcome, row)
             bar.set_postfix(ok=outcome.counts["ok"], failed=outcome.counts["failed"] + outcome.counts["invalid"],
                             refresh=False)
             bar.update(1)
-            future.release()
             if on_row is not None:
                 on_row(row)
     except KeyboardInterrupt:
         outcome.interrupted = True
-        client.cancel(futures)
+        client.cancel(list(tasks.futures))
     finally:
         bar.close()
         store.flush()
