@@ -65,7 +65,7 @@ test-slow: setup
 	CI=$${CI:-true} $(VENV)/bin/pytest -q -m slow
 
 lint: setup
-	$(VENV)/bin/ruff check $(wildcard edt_dynamics edt_ros tests benchmarks examples setup.py)
+	$(VENV)/bin/ruff check $(wildcard edt_dynamics edt_ros edt_sweep tests benchmarks examples setup.py)
 
 bench: setup
 	$(PY) benchmarks/bench.py

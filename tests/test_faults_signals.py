@@ -284,7 +284,8 @@ def _random_run(tmp_path: Path, k: int, delay: float, paced: bool, wire: bool) -
                 recorder.kill()
                 recorder.wait(timeout=30)
     result = {"run": k, "paced": paced, "wire": wire, "delay_s": round(delay, 3), "rc": rc,
-              "last": out.strip().splitlines()[-1] if out.strip() else "", "traceback": "Traceback" in err, "err": err[-3000:] if "Traceback" in err else "",
+              "last": out.strip().splitlines()[-1] if out.strip() else "", "traceback": "Traceback" in err,
+              "err": err[-3000:] if "Traceback" in err else "",
               "log": log.exists(), "samples": None, "on_wire": None}
     if log.exists():
         result["samples"] = check_log(log, node)

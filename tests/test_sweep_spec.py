@@ -27,6 +27,9 @@ def test_shipped_campaigns_load():
     assert grid.grid["scenario.current"] == [0.0, 0.5, 1.0, 1.5, 2.0]
     mc = load_spec(SWEEPS / "monte_carlo_libration.yaml")
     assert mc.size == 200 and not mc.grid and len(mc.random) >= 3
+    gains = load_spec(SWEEPS / "controller_gains.yaml")
+    assert gains.size == 8 and gains.program.kind == "damping"
+    assert {r.program.law["k_alpha"] for r in gains.runs()} == {0.0, 2500.0, 5000.0, 10000.0}
 
 
 def test_grid_is_the_product_last_axis_fastest():
