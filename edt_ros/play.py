@@ -208,6 +208,23 @@ class Player:
             self._progress(last_t, start, end)
         return True
 
+    def drain(self, timeout_s: float = 5.0) -> bool:
+        """Wait until every reliable subscriber has acknowledged what was published (at most ``timeout_s``).
+
+        Without it the last messages of a pass can still be in flight when the process ends and its
+        writers go away with them. True if everything was acknowledged in time.
+        """
+        from rclpy.duration import Duration
+
+        deadline = time.monotonic() + timeout_s
+        publishers = [ch.publisher for ch in self.channels.values() if ch.publisher is not None]
+        publishers += [self.clock] if self.clock is not None else []
+        ok = True
+        for pub in publishers:
+            left = max(0.0, deadline - time.monotonic())
+            ok = pub.wait_for_all_acked(Duration(nanoseconds=int(left * NS))) and ok
+        return ok
+
     def _sleep_until(self, wall: float) -> bool:
         """Sleep until ``wall`` (monotonic s) in short slices; False if ROS shut down meanwhile."""
         import rclpy
@@ -244,6 +261,8 @@ def main(argv: list[str] | None = None) -> int:
         while player.play() and args.loop:
             pass
         stopped = not rclpy.ok()
+        if not stopped and not player.drain():
+            print(f"\n{PROG}: warning: not every subscriber acknowledged the last messages within 5 s", file=sys.stderr)
         print(f"\n{PROG}: {'stopped' if stopped else 'done'}: {player.played} messages published", file=sys.stderr)
         return 0
     except ValueError as exc:

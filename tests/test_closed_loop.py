@@ -60,7 +60,7 @@ def test_controller_commands_reach_the_simulator_and_change_its_state(tmp_path, 
     ctx = rclpy_module.Context()
     rclpy_module.init(context=ctx, signal_handler_options=SignalHandlerOptions.NO)
     try:
-        accelerate_when_connected(200.0, timeout=90.0, context=ctx)
+        accelerate_when_connected(50.0, timeout=90.0, context=ctx)  # 10 s of wall: a slow machine keeps up
     except BaseException:
         finish(sim, 30.0, interrupt=True)
         finish(ctl, 30.0, interrupt=True)
