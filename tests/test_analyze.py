@@ -153,8 +153,8 @@ def test_summary_matches_the_log(node_log, analysed):
     status = data["/diagnostics"][-1][1].status[0]
     values = {kv.key: kv.value for kv in status.values}
     assert summary["real_time_factor"] == float(values["real_time_factor"]) > 0
-    assert summary["commands"] == {"received": 0, "rejected": 0, "clamped": 0, "timeouts": 0, "logged": 0,
-                                   "logged_non_finite": 0}
+    assert summary["commands"] == {"received": 0, "rejected": 0, "clamped": 0, "timeouts": 0, "dropped": 0,
+                                   "lost": 0, "logged": 0, "logged_non_finite": 0}
     assert summary["warnings"] == []
 
 
@@ -247,8 +247,8 @@ def test_commands_applied_and_commanded(command_log, tmp_path, capsys):
     assert main([str(command_log), "--out", str(out)]) == 0
     assert str(out) in capsys.readouterr().out
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["commands"] == {"received": 3, "rejected": 1, "clamped": 1, "timeouts": 0, "logged": 3,
-                                   "logged_non_finite": 1}
+    assert summary["commands"] == {"received": 3, "rejected": 1, "clamped": 1, "timeouts": 0, "dropped": 0,
+                                   "lost": 0, "logged": 3, "logged_non_finite": 1}
     cur = summary["current_A"]
     assert (cur["applied_min"], cur["applied_max"], cur["applied_final"], cur["commanded_final"]) == (0.5, 2.0, 2.0, 2.0)
     h = read_history(command_log)

@@ -196,8 +196,8 @@ def _report(summary: dict[str, Any], out_dir: Path) -> str:
     lines.append(f"  libration max |alpha| {g(lib['alpha'])} deg, |beta| {g(lib['beta'])} deg; "
                  f"tension {g(ten['min_N'])} .. {g(ten['max_N'])} N; da {g(sma['change_per_orbit_m'])} m/orbit; "
                  f"max transverse deflection {g(summary['max_transverse_deflection']['max_m'])} m")
-    lines.append(f"  commands received {cmd['received']}, rejected {cmd['rejected']}, clamped {cmd['clamped']}; "
-                 f"real-time factor {g(summary['real_time_factor'])}")
+    lines.append(f"  commands received {cmd['received']}, rejected {cmd['rejected']}, clamped {cmd['clamped']}, "
+                 f"dropped {cmd['dropped']}, lost {cmd['lost']}; real-time factor {g(summary['real_time_factor'])}")
     rec = summary.get("recovered")
     if rec:
         lines.append(f"  recovered {rec['messages']} messages from {rec['source']} into {rec['file']}"

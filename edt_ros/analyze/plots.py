@@ -19,6 +19,7 @@ from edt_dynamics.parameters import discretization_label
 from edt_ros.topics import CURRENT_MODES
 
 from .read import RunHistory, tether_in_orbital_frame
+from .summary import COMMAND_COUNTERS
 
 __all__ = [
     "PLOTS",
@@ -256,7 +257,7 @@ def plot_current(h: RunHistory, path: str | Path) -> None:
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8, loc="best")
     last = h.diagnostics[-1].values if h.diagnostics else {}
-    counts = ", ".join(f"{k} {last.get('commands_' + k, '?')}" for k in ("received", "rejected", "clamped", "timeouts"))
+    counts = ", ".join(f"{k} {last.get('commands_' + k, '?')}" for k in COMMAND_COUNTERS)
     ax.set_title(f"commands: {counts}" if last else "commands: no diagnostics in the log", fontsize=10, loc="left")
     fig.suptitle(f"Tether current — {_run_label(h)}", fontsize=11)
     _save(fig, path)

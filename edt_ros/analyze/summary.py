@@ -17,7 +17,8 @@ from .read import RunHistory
 __all__ = ["jsonable", "summarize"]
 
 #: Counters of the node's /diagnostics, as they appear in summary["commands"].
-COMMAND_COUNTERS = ("received", "rejected", "clamped", "timeouts")
+#: dropped: taken by the node after the run ended, not applied; lost: never reached it (sequence gaps).
+COMMAND_COUNTERS = ("received", "rejected", "clamped", "timeouts", "dropped", "lost")
 
 
 def _f(x: Any) -> float | None:
