@@ -10,9 +10,9 @@ times, distributed's setting, 3 by default) is recorded as failed with
 Dask's reason. A worker that dies is restarted by its nanny and its runs go
 to the workers left: no run is lost, none is recorded twice.
 
-The local cluster binds to loopback only, runs ``workers`` processes of one
-thread each (the core is single-threaded; the nanny sets ``OMP_NUM_THREADS=1``)
-and no dashboard. The workers share the compiled-code cache on disk (numba's
+The local cluster listens on loopback only (its scheduler's HTTP server too)
+and runs ``workers`` processes of one thread each (the core is single-threaded;
+the nanny sets ``OMP_NUM_THREADS=1``). The workers share the compiled-code cache on disk (numba's
 ``__pycache__`` next to the sources, or ``NUMBA_CACHE_DIR``, inherited).
 """
 
@@ -73,15 +73,17 @@ def warm_up() -> float:
 
 
 def local_cluster(workers: int) -> LocalCluster:
-    """``workers`` processes of one thread each, on loopback, no dashboard.
+    """``workers`` processes of one thread each, every socket on loopback.
 
     The worker processes are started with SIGINT ignored (they inherit it), so that Ctrl-C reaches the
     client only (see :class:`WarmUp`).
     """
     previous = _ignore_interrupt()
     try:
+        # The scheduler always serves HTTP (health, metrics; the dashboard if bokeh is installed): on loopback
+        # and a free port, not distributed's default of port 8787 on every interface.
         return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                            dashboard_address=None, silence_logs=logging.ERROR)
+                            dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
     finally:
         if previous is not None:
             signal.signal(signal.SIGINT, previous)
@@ -197,8 +199,14 @@ def _count(outcome: Outcome, row: dict) -> None:
         outcome.physics.append(row["run_id"])
 
 
-def _dask_failure(run: RunSpec, error: BaseException) -> dict:
-    """The row of a run Dask gave up on (e.g. ``KilledWorker``: its worker died too often)."""
+def _dask_failure(run: RunSpec, error) -> dict:
+    """The row of a run Dask gave up on (e.g. ``KilledWorker``: its worker died too often).
+
+    ``error``: what ``as_completed(raise_errors=False)`` gives for an erred task, the ``(type, exception,
+    traceback)`` triple, or the exception itself.
+    """
+    if isinstance(error, tuple) and len(error) == 3:
+        error = error[1]
     return {"run_id": run.run_id, "index": run.index, "status": "failed", "worker": "", **run.values,
             "error": f"dask: {type(error).__name__}: {error}", **blank_figures()}
 

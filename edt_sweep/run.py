@@ -45,14 +45,13 @@ def execute(run: RunSpec) -> dict:
         core[0] += time.perf_counter() - t0
         figures = Figures(sim.model, orbital_period(cfg.orbit.semi_major_axis, cfg.environment.mu))
         controller = run.program.controller(cfg.scenario.current, run.seed)
-        samples = _Samples() if run.trajectories else None
         try:
-            _drive(sim, run, figures, controller, samples, core)
+            _drive(sim, run, figures, controller, core)
         except Exception as err:  # noqa: BLE001 - any failure is the run's, recorded, never the campaign's
             row.update(status="failed", error=_describe(err))
-        if samples is not None and samples.t:
+        if run.trajectories and figures.t:  # the samples the figures were computed from
             from .trajectories import write_run
-            write_run(run.trajectories, run.run_id, samples, sim.model)
+            write_run(run.trajectories, run.run_id, figures, sim.model)
         if figures.t:
             row.update(figures.result(sim.health.summary(), sim.integrator.work.as_dict(), controller.commands))
     except Exception as err:  # noqa: BLE001 - e.g. a model the build rejects
@@ -61,7 +60,7 @@ def execute(run: RunSpec) -> dict:
     return row
 
 
-def _drive(sim: Simulation, run: RunSpec, figures: Figures, controller, samples, core: list) -> None:
+def _drive(sim: Simulation, run: RunSpec, figures: Figures, controller, core: list) -> None:
     """Advance through the output, orbit-mark and command times; adds the time spent integrating to core[0] (s)."""
     n = max(1, int(round(run.duration / run.output_interval)))
     outputs = np.linspace(0.0, run.duration, n + 1)
@@ -74,8 +73,6 @@ def _drive(sim: Simulation, run: RunSpec, figures: Figures, controller, samples,
         core[0] += time.perf_counter() - t0
         if t in output_set:
             figures.sample(t, y, sim.current)
-            if samples is not None:
-                samples.append(t, y, sim.current)
         if t in mark_set:
             figures.orbit_mark(y)
         if t in command_set:
@@ -83,18 +80,6 @@ def _drive(sim: Simulation, run: RunSpec, figures: Figures, controller, samples,
             t0 = time.perf_counter()
             sim.set_current(current)
             core[0] += time.perf_counter() - t0
-
-
-class _Samples:
-    """The run's output samples, for the trajectory store."""
-
-    def __init__(self):
-        self.t, self.y, self.current = [], [], []
-
-    def append(self, t: float, y: np.ndarray, current: float) -> None:
-        self.t.append(t)
-        self.y.append(np.array(y))
-        self.current.append(current)
 
 
 def _describe(err: BaseException) -> str:

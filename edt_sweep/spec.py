@@ -88,8 +88,8 @@ class RunSpec:
         ``(campaign seed, index)``: the entropy of the run's command noise.
     trajectories : str or None
         The campaign's Zarr store path, when trajectories are kept.
-    program_error : str
-        Why a program axis's value is not allowed ("" if it is): the run is then invalid.
+    program_error : tuple
+        ``(key, message)`` of the ParameterError of a program axis's value (empty if allowed): the run is invalid.
     """
 
     index: int
@@ -100,7 +100,7 @@ class RunSpec:
     output_interval: float
     seed: tuple[int, int]
     trajectories: str | None = None
-    program_error: str = ""
+    program_error: tuple = ()
 
     @property
     def run_id(self) -> str:
@@ -109,7 +109,7 @@ class RunSpec:
     def config(self) -> SimulationConfig:
         """The validated model configuration (raises ParameterError for a bad combination or program value)."""
         if self.program_error:
-            raise ParameterError(self.program_error.split(" ", 1)[0], " " + self.program_error.split(" ", 1)[1])
+            raise ParameterError(*self.program_error)
         return config_from_flat(self.flat)
 
 
@@ -172,12 +172,12 @@ class CampaignSpec:
         rng = np.random.default_rng(np.random.SeedSequence([self.seed, index, 0]))
         values.update({ax.key: ax.draw(rng) for ax in self.random})
         model = {k: v for k, v in values.items() if not k.startswith("program.")}
-        program, error = self.program, ""
+        program, error = self.program, ()
         try:  # a draw out of a program parameter's range fails its run, as a model parameter's does
             program = program.with_values({k[len("program."):]: v for k, v in values.items()
                                            if k.startswith("program.")})
         except ParameterError as err:
-            error = str(err)
+            error = (err.key, str(err)[len(err.key):])
         return RunSpec(index=index, values=values, flat={**self.base_flat, **model}, program=program,
                        duration=self.duration, output_interval=self.output_interval, seed=(self.seed, index),
                        trajectories=store if self.trajectories else None, program_error=error)
@@ -221,7 +221,9 @@ def spec_from_dict(doc: Any, root: Path = Path("."), default_name: str = "campai
     base = _base_config(doc.get("base"), root)
     fixed = _mapping(doc.get("set"), "set")
     base_flat = flatten(base.to_dict())
-    base_flat.update(_checked_values(fixed, base, "set"))
+    for name in fixed:
+        _field_meta(name, base, "set")
+    base_flat.update(fixed)
     cfg = _config(base_flat, "set")
     duration, interval = _run_block(doc.get("run"), cfg)
     program = program_from_dict(doc.get("program"), cfg)
@@ -289,12 +291,6 @@ def _field_meta(name: str, cfg: SimulationConfig, where: str):
     if isinstance(f.default, tuple):
         raise ParameterError(f"{where}.{name}", " is a vector: a sweep axis must be a scalar parameter")
     return f
-
-
-def _checked_values(values: dict, cfg: SimulationConfig, where: str) -> dict:
-    for name in values:
-        _field_meta(name, cfg, where)
-    return values
 
 
 def _check_value(name: str, value: Any, cfg: SimulationConfig, program: ProgramSpec, where: str) -> None:

@@ -34,7 +34,7 @@ def create_store(out: Path) -> str:
 
 
 def write_run(store: str, run_id: str, samples, model) -> None:
-    """Write one run's samples (``samples.t``, ``.y``, ``.current``) as group ``run_id``."""
+    """Write one run's samples (``samples.t``, ``.y``, ``.current``: a :class:`~edt_sweep.merit.Figures`) as ``run_id``."""
     group = zarr.open_group(store, mode="a").create_group(run_id, overwrite=True)
     t, y, current = np.array(samples.t), np.array(samples.y), np.array(samples.current)
     n = max(1, min(CHUNK, len(t)))

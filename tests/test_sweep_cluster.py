@@ -198,3 +198,44 @@ def test_a_stopped_campaign_keeps_its_finished_runs(tmp_path, sig):
     assert f"{10 - len(done)} of 10 runs to do" in again.stdout
     table = read_results(out)
     assert sorted(table["run_id"]) == [f"r{k:05d}" for k in range(10)] and len(raw_ids(out)) == 10
+
+
+def test_a_run_whose_worker_dies_too_often_is_a_failed_row(tmp_path):
+    """With distributed's allowed-failures at 0, the first death of a busy worker makes Dask give up on its
+    run (KilledWorker): that run is a failed row naming Dask's reason, the others finish, each recorded once.
+    (The default, 3, is what the worker-kill test above relies on.)"""
+    import dask
+
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+        cluster = local_cluster(2)
+    killed = {}
+    try:
+        with distributed.Client(cluster) as client:
+            def kill_a_busy_worker(row):
+                if killed or row["status"] != "ok":
+                    return
+                busy = {addr: keys for addr, keys in client.processing().items() if keys}
+                addr = next(iter(busy))
+                killed.update(keys=list(busy[addr]), pid=client.run(os.getpid, workers=[addr])[addr])
+                os.kill(killed["pid"], signal.SIGKILL)
+
+            run_campaign(prepare(spec(), tmp_path), client, progress=False, on_row=kill_a_busy_worker)
+    finally:
+        cluster.close()
+    assert killed
+    table = read_results(tmp_path).set_index("run_id")
+    assert len(table) == 8 and len(raw_ids(tmp_path)) == 8
+    lost = [key.rsplit("-", 1)[-1] for key in killed["keys"]]
+    assert set(table.index[table["status"] == "failed"]) == set(lost)
+    assert table.loc[lost, "error"].str.startswith("dask: KilledWorker").all()
+    assert (table["status"] == "ok").sum() == 6 - len(lost) and (table["status"] == "invalid").sum() == 2
+
+
+def test_the_local_cluster_listens_on_loopback_only(client):
+    import psutil
+
+    me = psutil.Process()
+    listening = [conn.laddr for proc in [me, *me.children(recursive=True)]
+                 for conn in proc.net_connections(kind="inet") if conn.status == psutil.CONN_LISTEN]
+    assert len(listening) >= 5  # the scheduler (comm and HTTP), two nannies, two workers
+    assert {addr.ip for addr in listening} == {"127.0.0.1"}, listening
