@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_analyze import assert_one_line_error  # one check of the one-line error, for both files
 
 from edt_ros.analyze.cli import main
 from edt_ros.analyze.read import LogError, read_history, scan_readable
@@ -91,17 +92,6 @@ def _damaged(src: Path, dst: Path, offsets: list[int], n: int = 64) -> Path:
     return dst
 
 
-def _one_line(capsys, *needles: str) -> str:
-    err = capsys.readouterr().err
-    assert "Traceback" not in err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    assert lines[0].startswith("edt-analyze: error: ")
-    for needle in needles:
-        assert needle in lines[0], (needle, lines[0])
-    return lines[0]
-
-
 def _mid_chunk(path: Path, which: int):
     chunk = _chunks(path)[which]
     return chunk, chunk.chunk_start_offset + chunk.chunk_length // 2
@@ -123,7 +113,7 @@ def test_damaged_chunk_is_reported_with_what_is_recoverable(long_log, tmp_path, 
     assert (d.start_ns, d.end_ns) == (chunk.message_start_time, chunk.message_end_time)
     assert r.messages == len(_messages(long_log)) - d.messages
     assert main([str(bad), "--out", str(tmp_path / "out")]) == 1
-    _one_line(capsys, str(bad), "damaged MCAP", f"{d.messages} messages lost", f"{r.messages} messages",
+    assert_one_line_error(capsys, str(bad), "damaged MCAP", f"{d.messages} messages lost", f"{r.messages} messages",
               "are recoverable", "--recover", "edt_ros.mcap_log.recover")
     assert not (tmp_path / "out").exists()
 
@@ -187,7 +177,7 @@ def test_truncated_and_too_short_files(long_log, tmp_path, capsys, cut, needle):
     if needle == "are recoverable":
         assert json.loads((tmp_path / "out" / "summary.json").read_text())["recovered"]["messages"] > 0
         assert main([str(path), "--out", str(tmp_path / "out2")]) == 1
-    _one_line(capsys, str(path), needle) if needle != "are recoverable" else _one_line(capsys, "truncated", needle)
+    assert_one_line_error(capsys, str(path) if needle != "are recoverable" else "truncated", needle)
     if needle != "are recoverable":
         assert not (tmp_path / "out" / "cut.recovered.mcap").exists()
 
@@ -199,7 +189,7 @@ def test_files_with_nothing_to_recover(tmp_path, capsys, content, needle):
     path = tmp_path / "bad.mcap"
     path.write_bytes(content)
     assert main([str(path), "--out", str(tmp_path / "out")]) == 1
-    _one_line(capsys, str(path), needle)
+    assert_one_line_error(capsys, str(path), needle)
     with pytest.raises(NotALogFile, match=needle):
         recover(path, tmp_path / "fixed.mcap")
     assert not (tmp_path / "fixed.mcap").exists()
@@ -279,7 +269,7 @@ def test_recover_onto_an_existing_output(short_log, tmp_path, capsys):
     capsys.readouterr()
     (out / "half.recovered.mcap").write_bytes(b"someone else's file")
     assert main([str(half), "--out", str(out), "--recover"]) == 1
-    _one_line(capsys, "half.recovered.mcap exists and is not a recovery of this log", "not overwritten")
+    assert_one_line_error(capsys, "half.recovered.mcap exists and is not a recovery of this log", "not overwritten")
     assert (out / "half.recovered.mcap").read_bytes() == b"someone else's file"
 
 
