@@ -32,6 +32,7 @@ from .igrf import main_field_t
 from .orbit import gauss_equations_t, kepler_frame_t
 from .orbit_cartesian import cartesian_frame_t, cartesian_rates_t, perturbation_from_rates_t
 from .tether.tension import axial_force, tension_t
+from .tether.windows import window_dot, window_products, window_transpose_product
 
 ZERO3 = (0.0, 0.0, 0.0)
 
@@ -395,16 +396,17 @@ def end_reactions(g, yp, tether, p):
         F_E components (N, N, m/s^2).
     """
     end_phi, end_dphi, end_mass, end_gamma = tether.end_phi, tether.end_dphi, tether.end_mass, tether.end_gamma
+    mass_span, point_span = tether.end_mass_span, tether.end_point_span
     rho, mA, n_q = p.rho, p.mA, tether.n_q
     P = end_phi.shape[2]
     qdd = S.N_GLOBAL + n_q  # q'' = (q_dot)' in yp
     G = np.empty(6)
     for e in range(2):
-        for k in range(3):
+        for k in range(3):  # each sum over the span of its non-zeros only: the rest are exact zeros
             acc = 0.0
-            for j in range(n_q):
+            for j in range(mass_span[3 * e + k, 0], mass_span[3 * e + k, 1]):
                 acc += end_mass[e, k, j] * yp[qdd + j]
-            for j in range(P):
+            for j in range(point_span[3 * e + k, 0], point_span[3 * e + k, 1]):
                 acc -= end_phi[e, k, j] * g[k * P + j] + end_dphi[e, k, j] * g[(3 + k) * P + j]
             G[3 * e + k] = acc
     if p.force_on_orbit:
@@ -427,71 +429,38 @@ def libration_accelerations(libration, r_L, B_L):
 
 
 @jit
-def csr_row_dot(indptr, indices, data, i, x, offset):
-    """Row i of a CSR matrix times ``x[offset:]`` (no slice, no temporary).
-
-    The index is made unsigned (CSR indices are never negative): numba then
-    skips its negative-index wrap-around test, a quarter of this loop's time.
-    """
-    acc = 0.0
-    for k in range(indptr[i], indptr[i + 1]):
-        acc += data[k] * x[np.uint64(offset + indices[k])]
-    return acc
-
-
-@jit
-def end_fields(ends, tip, y, n_q):
+def end_fields(tether, y):
     """``r' - e3`` at s = 0 and s = L, their rates, w(L) and its rate, from the tether part of ``y``.
 
-    ``ends`` is the (6, n_q) map of :meth:`TetherDiscretisation.kernel_arrays`
-    and ``tip`` the row of w(L); the rates use the same maps on q_dot.
+    The rows are the ends' row windows of :meth:`TetherDiscretisation.kernel_arrays`
+    (rows 0-5: the slopes, row 6: the tip); the rates use the same rows on q_dot.
     """
-    u0, u0_dot = _dense_row(ends[0], y, n_q)
-    v0, v0_dot = _dense_row(ends[1], y, n_q)
-    w0, w0_dot = _dense_row(ends[2], y, n_q)
-    uL, uL_dot = _dense_row(ends[3], y, n_q)
-    vL, vL_dot = _dense_row(ends[4], y, n_q)
-    wL, wL_dot = _dense_row(ends[5], y, n_q)
-    w_tip, w_tip_dot = _dense_row(tip, y, n_q)
+    u0, u0_dot = end_row(tether, 0, y)
+    v0, v0_dot = end_row(tether, 1, y)
+    w0, w0_dot = end_row(tether, 2, y)
+    uL, uL_dot = end_row(tether, 3, y)
+    vL, vL_dot = end_row(tether, 4, y)
+    wL, wL_dot = end_row(tether, 5, y)
+    w_tip, w_tip_dot = end_row(tether, 6, y)
     return ((u0, v0, w0), (uL, vL, wL), (u0_dot, v0_dot, w0_dot), (uL_dot, vL_dot, wL_dot), w_tip,
             w_tip_dot)
 
 
 @jit
-def _dense_row(row, y, n_q):
-    """``row . q`` and ``row . q_dot``, both read from ``y``."""
-    x = z = 0.0
-    for j in range(n_q):
-        x += row[j] * y[S.N_GLOBAL + j]
-        z += row[j] * y[S.N_GLOBAL + n_q + j]
-    return x, z
+def end_row(tether, i, y):
+    """Row i of the ends' windows times q and times q_dot, both read from ``y``."""
+    return (window_dot(tether.ends_start, tether.ends_win, i, y, S.N_GLOBAL),
+            window_dot(tether.ends_start, tether.ends_win, i, y, S.N_GLOBAL + tether.n_q))
 
 
 @jit
-def basis_fields(b_ptr, b_idx, b_val, y, n_q):
+def basis_fields(tether, y):
     """All rows of the basis times q and times q_dot (both read from ``y``): two (6P,) arrays.
 
     Row ``k P + p`` is field k (u, v, w, u', v', w') at point p (m, -) and its
-    rate (m/s, 1/s). One tight pass over the CSR arrays: a fifth faster than six
-    short row loops per point, with the same sums.
+    rate (m/s, 1/s), in one pass over the basis' row windows.
     """
-    n = b_ptr.size - 1
-    fields = np.empty(n)
-    rates = np.empty(n)
-    for i in range(n):
-        fields[i], rates[i] = _basis_row(b_ptr, b_idx, b_val, i, y, n_q)
-    return fields, rates
-
-
-@jit
-def _basis_row(b_ptr, b_idx, b_val, i, y, n_q):
-    """Basis row i times q and times q_dot (both read from ``y``), in one pass over the row."""
-    x = z = 0.0
-    for k in range(b_ptr[i], b_ptr[i + 1]):
-        j = np.uint64(S.N_GLOBAL + b_idx[k])  # unsigned: see csr_row_dot
-        x += b_val[k] * y[j]
-        z += b_val[k] * y[j + np.uint64(n_q)]
-    return x, z
+    return window_products(tether.b_start, tether.b_win, y, S.N_GLOBAL, tether.n_q)
 
 
 @jit
@@ -565,7 +534,7 @@ def pointwise_loads(y, tether, p, fld, t, r_A, p_A, uniform, w_EN, wd_EN, C_EN, 
     EA, c, rho, mu, slack = p.EA, p.c, p.rho, p.mu, p.slack
     P = s.size
     out = np.empty(6 * P)
-    fields, rates = basis_fields(tether.b_ptr, tether.b_idx, tether.b_val, y, tether.n_q)
+    fields, rates = basis_fields(tether, y)
     W, A = rotating_frame_terms(w_EN, wd_EN)
     rA2 = V.dot(r_A, r_A)
     gA = V.scale(mu / (rA2 * math.sqrt(rA2)), r_A)  # -g(r_A)
@@ -729,7 +698,7 @@ def plasma_and_air_loads(g, y, tether, p, fld, t, r_A, p_A, C_EO, w_EN, C_EN, C_
     residual, even unexecuted, made that 5 % slower at N_e = 10 (measured). It evaluates the fields and rates
     at the points again (one pass over the basis) and runs :func:`_plasma_and_air_loads`.
     """
-    fields, rates = basis_fields(tether.b_ptr, tether.b_idx, tether.b_val, y, tether.n_q)
+    fields, rates = basis_fields(tether, y)
     _plasma_and_air_loads(g, fields, rates, tether, p, fld, t, V.add(r_A, p_A), r_A, y, C_EO, w_EN, C_EN, C_EF, u_E)
 
 
@@ -817,7 +786,7 @@ def _model(t, y, yp, use_yp, tether, p, fld, f_T_O, f_L_O, has_load, env):
     ``env``: None, or True for the models with the OML current or an atmosphere (:func:`plasma_and_air_loads`);
     with None numba prunes that branch, so the paper profile's compiled residual holds none of its code.
     """
-    slope0, slopeL, rate0, rateL, w_L, w_L_dot = end_fields(tether.ends, tether.tip, y, tether.n_q)
+    slope0, slopeL, rate0, rateL, w_L, w_L_dot = end_fields(tether, y)
     T0, TL = end_tensions(slope0, slopeL, rate0, rateL, p.EA, p.c, p.slack)
     g_dot, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, r_A, a_D, C_EA, p_A, B_L = global_rates(
         y, T0, TL, p.L + w_L, w_L_dot, f_L_O, p)
@@ -879,7 +848,7 @@ def _model_consistent(t, y, yp, tether, p, fld, f_T_O, f_L_O, has_load, env):
     tuple
         ``(g_dot, weighted integrand, B_L3, RL, a_D for the tether rows)``.
     """
-    w_L, w_L_dot = _dense_row(tether.tip, y, tether.n_q)
+    w_L, w_L_dot = end_row(tether, 6, y)
     l, h, r, C_EO, C_EN, w_ON, wd_ON, w_EO, w_EN, a_D_O = residual_frames_t(y, yp, p)
     wd_EN = omega_dot_EN_t(wd_ON, w_ON, w_EO, y[S.LIBRATION_STATE], yp[S.ALPHA_DOT], yp[S.BETA_DOT])
     pA_body = V.vec(p.pA)
@@ -947,10 +916,10 @@ def tether_load(tether, g, B_L3, T_L, rho):
     FEM). The tip row is scaled by ``tip_scale`` like its row of the mass matrix.
     """
     end_test = tether.end_test
-    load = np.empty(tether.n_q)
+    load = window_transpose_product(tether.t_start, tether.t_win, g, tether.n_q)
     for i in range(tether.n_q):
         boundary = end_test[i, 0] * T_L[0] + end_test[i, 1] * T_L[1] + end_test[i, 2] * T_L[2]
-        load[i] = csr_row_dot(tether.bt_ptr, tether.bt_idx, tether.bt_val, i, g, 0) + boundary / rho
+        load[i] = load[i] + boundary / rho
     load[tether.tip_row] = tether.tip_scale * B_L3
     return load
 
@@ -980,7 +949,7 @@ def residual(t, y, yp, res, tether, p, fld, f_T_O, f_L_O, has_load, env):
         res[i] = yp[i] - g_dot[i]
     for i in range(n_q):
         res[q + i] = yp[q + i] - y[q_dot + i]
-        res[q_dot + i] = csr_row_dot(tether.m_ptr, tether.m_idx, tether.m_val, i, yp, q_dot) - load[i]
+        res[q_dot + i] = window_dot(tether.m_start, tether.m_win, i, yp, q_dot) - load[i]
 
 
 # ------------------------------------------------------------------ packed model

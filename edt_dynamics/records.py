@@ -51,11 +51,14 @@ FieldParams = namedtuple("FieldParams", ("mu_M", "u_ECEF", "rotation_rate", "gre
                                          "sh_degree", "sh_radius", "sh_g", "sh_h", "sh_g_rate", "sh_h_rate",
                                          "oml", "oml_sigma_A", "oml_perimeter", "oml_cathode", "oml_bias",
                                          "iono", "ne_uniform", "ne_day", "ne_night", "iono_h", "iono_H"))
-#: The discretisation's arrays (see TetherDiscretisation.kernel_arrays) and the mass matrix's CSR arrays.
+#: The discretisation's arrays (see TetherDiscretisation.kernel_arrays). The maps are row windows
+#: (edt_dynamics.tether.windows): ``*_start`` (rows,) and ``*_win`` (rows, K) of the basis (6P rows), of the test
+#: rows' transpose (6P rows), of the mass matrix (n_q rows) and of the ends (7 rows: r'(0) - e3, r'(L) - e3, w(L));
+#: ``end_mass_span`` and ``end_point_span`` (6, 2) bound the non-zeros of ``end_mass`` and of ``end_phi``/``end_dphi``.
 TetherArrays = namedtuple("TetherArrays", (
-    "n_q", "ends", "tip", "tip_row", "b_ptr", "b_idx", "b_val", "bt_ptr", "bt_idx", "bt_val", "s", "weights",
+    "n_q", "tip_row", "ends_start", "ends_win", "b_start", "b_win", "t_start", "t_win", "s", "weights",
     "end_test", "tip_scale", "end_phi", "end_dphi", "end_mass", "end_gamma", "gamma", "consistent",
-    "m_ptr", "m_idx", "m_val",
+    "m_start", "m_win", "end_mass_span", "end_point_span",
 ))
 
 #: Every field by kind: header integers (``int``, ``bool``), float scalars, and int / float array segments.
@@ -67,8 +70,8 @@ LAYOUT = {
               "current", "zonal_radius", "sh_radius",
               "drag_A", "drag_B", "drag_T", "atm_rho_ref", "atm_h_ref", "atm_H", "air_rotation",
               "oml_sigma_A", "oml_perimeter", "oml_bias", "ne_uniform", "ne_day", "ne_night", "iono_h", "iono_H"),
-    "iarray": ("b_ptr", "b_idx", "bt_ptr", "bt_idx", "m_ptr", "m_idx"),
-    "farray": ("b_val", "bt_val", "m_val", "s", "weights", "ends", "tip", "end_test", "IA", "IB", "pA", "pB",
+    "iarray": ("ends_start", "b_start", "t_start", "m_start", "end_mass_span", "end_point_span"),
+    "farray": ("ends_win", "b_win", "t_win", "m_win", "s", "weights", "end_test", "IA", "IB", "pA", "pB",
                "u_ECEF", "end_phi", "end_dphi", "end_mass", "end_gamma", "gamma", "zonal_J", "sh_g", "sh_h",
                "sh_g_rate", "sh_h_rate", "atm_table", "atm_grid", "sun_N"),
 }
@@ -142,6 +145,13 @@ def _farr(fb, ib, slot):
 
 
 @jit
+def _rows(fb, ib, slot, n):
+    """A float segment of ``n`` rows (row windows: its width is its length over n)."""
+    a = _farr(fb, ib, slot)
+    return a.reshape((n, a.size // n))
+
+
+@jit
 def _sh(fb, ib, slot):
     """A (14, 14) coefficient table ``[n, m]`` of the IGRF main field."""
     return _farr(fb, ib, slot).reshape((14, 14))
@@ -182,17 +192,20 @@ def unpack(fb, ib):
         iono_H=fb[SLOT.iono_H],
     )
     tether = TetherArrays(
-        n_q=n_q, ends=_farr(fb, ib, SLOT.ends).reshape((6, n_q)), tip=_farr(fb, ib, SLOT.tip),
-        tip_row=_int(ib, SLOT.tip_row), b_ptr=_iarr(ib, SLOT.b_ptr), b_idx=_iarr(ib, SLOT.b_idx),
-        b_val=_farr(fb, ib, SLOT.b_val), bt_ptr=_iarr(ib, SLOT.bt_ptr), bt_idx=_iarr(ib, SLOT.bt_idx),
-        bt_val=_farr(fb, ib, SLOT.bt_val), s=_farr(fb, ib, SLOT.s), weights=_farr(fb, ib, SLOT.weights),
+        n_q=n_q, tip_row=_int(ib, SLOT.tip_row),
+        ends_start=_iarr(ib, SLOT.ends_start), ends_win=_rows(fb, ib, SLOT.ends_win, 7),
+        b_start=_iarr(ib, SLOT.b_start), b_win=_rows(fb, ib, SLOT.b_win, 6 * P),
+        t_start=_iarr(ib, SLOT.t_start), t_win=_rows(fb, ib, SLOT.t_win, 6 * P),
+        s=_farr(fb, ib, SLOT.s), weights=_farr(fb, ib, SLOT.weights),
         end_test=_farr(fb, ib, SLOT.end_test).reshape((n_q, 3)), tip_scale=fb[SLOT.tip_scale],
         end_phi=_farr(fb, ib, SLOT.end_phi).reshape((2, 3, P)),
         end_dphi=_farr(fb, ib, SLOT.end_dphi).reshape((2, 3, P)),
         end_mass=_farr(fb, ib, SLOT.end_mass).reshape((2, 3, n_q)),
         end_gamma=_farr(fb, ib, SLOT.end_gamma).reshape((2, 3)),
         gamma=_farr(fb, ib, SLOT.gamma).reshape((n_q, 3)), consistent=_flag(ib, SLOT.consistent),
-        m_ptr=_iarr(ib, SLOT.m_ptr), m_idx=_iarr(ib, SLOT.m_idx), m_val=_farr(fb, ib, SLOT.m_val),
+        m_start=_iarr(ib, SLOT.m_start), m_win=_rows(fb, ib, SLOT.m_win, n_q),
+        end_mass_span=_iarr(ib, SLOT.end_mass_span).reshape((6, 2)),
+        end_point_span=_iarr(ib, SLOT.end_point_span).reshape((6, 2)),
     )
     return params, field, tether
 

@@ -45,6 +45,7 @@ import scipy.sparse.linalg as spla
 
 from .._jit import jit
 from ..records import TetherArrays
+from .windows import spans, windows
 
 
 @jit
@@ -230,15 +231,12 @@ class TetherDiscretisation:
     end_gamma: np.ndarray = field(default=None, repr=False)
     gamma: np.ndarray = field(default=None, repr=False)
     _lu: object = field(default=None, repr=False)
-    _basis_T: _CSR = field(default=None, repr=False)
-    _basis: _CSR = field(default=None, repr=False)
     _mass: _CSR = field(default=None, repr=False)
+    _windows: dict = field(default=None, repr=False)
     _eval_cache: dict = field(default_factory=dict, repr=False)
     _support: dict = field(default_factory=dict, repr=False)
 
     def __post_init__(self) -> None:
-        self._basis = _CSR(self.basis)
-        self._basis_T = _CSR(self.basis.T if self.test is None else self.test)
         if self.end_test is None:
             self.end_test = np.zeros((self.n_q, 3))
         self._mass = _CSR(self.mass)
@@ -288,17 +286,24 @@ class TetherDiscretisation:
     def kernel_arrays(self, consistent: bool = True) -> TetherArrays:
         """What the compiled residual needs, as the named record :data:`edt_dynamics.records.TetherArrays`.
 
-        ``consistent`` selects the end coupling (``model.end_coupling``).
+        ``consistent`` selects the end coupling (``model.end_coupling``). The
+        maps are row windows (:mod:`.windows`), built once per discretisation.
         """
-        b, bt, m = self._basis, self._basis_T, self._mass
+        if self._windows is None:
+            test_T = self.basis if self.test is None else sp.csr_matrix(self.test).T
+            ends = np.vstack([self.end_slopes.reshape(6, -1), self.tip[None, :]])
+            self._windows = dict(zip(("ends", "b", "t", "m"),
+                                     (windows(a) for a in (ends, self.basis, test_T, self.mass)), strict=True))
+        w = self._windows
         c = np.ascontiguousarray
         return TetherArrays(
-            n_q=self.n_q, ends=c(self.end_slopes.reshape(6, -1)), tip=c(self.tip), tip_row=self.tip_row,
-            b_ptr=b.indptr, b_idx=b.indices, b_val=b.data, bt_ptr=bt.indptr, bt_idx=bt.indices, bt_val=bt.data,
+            n_q=self.n_q, tip_row=self.tip_row, ends_start=w["ends"][0], ends_win=w["ends"][1],
+            b_start=w["b"][0], b_win=w["b"][1], t_start=w["t"][0], t_win=w["t"][1],
             s=c(self.s), weights=c(self.weights), end_test=c(self.end_test, dtype=float),
             tip_scale=float(self.tip_scale), end_phi=self.end_phi, end_dphi=self.end_dphi, end_mass=c(self.end_mass),
             end_gamma=c(self.end_gamma), gamma=self.gamma, consistent=bool(consistent),
-            m_ptr=m.indptr, m_idx=m.indices, m_val=m.data,
+            m_start=w["m"][0], m_win=w["m"][1], end_mass_span=spans(self.end_mass),
+            end_point_span=spans((self.end_phi != 0.0) | (self.end_dphi != 0.0)),
         )
 
     def tip_displacement(self, q: np.ndarray) -> np.ndarray:
