@@ -33,6 +33,8 @@ iteration, called from C by :mod:`edt_dynamics.sundials`) work on.
 
 from __future__ import annotations
 
+from collections import namedtuple
+
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import reverse_cuthill_mckee
@@ -111,6 +113,58 @@ def band_solve(ab, kl, ku, piv, x):
 
 
 @jit_reassociate
+def band_lower(ab, kl, ku, lt, ut, dinv):
+    """Copy the factors of :func:`band_lu` into the layout :func:`band_solve_factored` reads.
+
+    ``lt[k, d]`` is the multiplier of row ``k + 1 + d`` at step k and ``ut[k, d]``
+    the entry of U in row ``k - 1 - d`` of column k: both contiguous by
+    column, where ``ab`` holds L by column and U by row; ``dinv[k]`` is the
+    inverse of U's diagonal. The solve then runs two column sweeps of
+    contiguous updates and no division.
+    """
+    n = ab.shape[0]
+    width = kl + ku
+    for k in range(n):
+        dinv[k] = 1.0 / ab[k, kl]
+        for d in range(kl):
+            i = k + 1 + d
+            lt[k, d] = ab[i, kl - 1 - d] if i < n else 0.0
+        for d in range(width):
+            i = k - 1 - d
+            ut[k, d] = ab[i, kl + 1 + d] if i >= 0 else 0.0
+
+
+@jit_reassociate
+def band_solve_factored(kl, ku, piv, lt, ut, dinv, x):
+    """:func:`band_solve` from the copies of :func:`band_lower`, in place (``x`` holds b on entry).
+
+    Both sweeps go by columns: each unknown, once final, updates the ones
+    after (L) or before (U) it. Indices are unsigned, so numba tests no
+    negative index. 2.6 times faster than :func:`band_solve` at N_e = 32
+    (n = 192, kl = ku = 11: 4.3 against 11.2 us).
+    """
+    n = piv.size
+    width = kl + ku
+    one = np.uint64(1)
+    for k in range(n):
+        uk = np.uint64(k)
+        p = np.uint64(piv[k])
+        if p != uk:
+            x[uk], x[p] = x[p], x[uk]
+        xk = x[uk]
+        for d in range(min(kl, n - 1 - k)):
+            ud = np.uint64(d)
+            x[uk + one + ud] -= lt[uk, ud] * xk
+    for k in range(n - 1, -1, -1):
+        uk = np.uint64(k)
+        xk = x[uk] * dinv[uk]
+        x[uk] = xk
+        for d in range(min(width, k)):
+            ud = np.uint64(d)
+            x[uk - one - ud] -= ut[uk, ud] * xk
+
+
+@jit_reassociate
 def band_solve_many(ab, kl, ku, piv, X):
     """Solve ``A X = B`` in place for the columns of ``X`` (n, m), B on entry (rows updated whole: SIMD)."""
     n, m = X.shape
@@ -137,13 +191,23 @@ def band_solve_many(ab, kl, ku, piv, X):
 
 
 # --------------------------------------------------------------------------- factor / solve
+#: What a solve reads: the sizes, the reduced positions, the factors of :func:`factor` and the q columns' maps
+#: (a namedtuple: numba compiles it to a struct; :class:`NewtonMatrix` and the C solve build it from the same arrays).
+Factors = namedtuple("Factors", (
+    "n_q", "n_b", "kl", "ku", "pos", "piv", "lt", "ut", "dinv", "Sbb", "spiv", "WT", "bi_row", "bi_col", "bi_val",
+    "q_ptr", "q_col", "q_val", "qw_start", "qw_val", "zb", "zi", "cj",
+))
+
+
 @jit_reassociate
-def factor(J, cj, kind, dest_r, dest_c, is_q, n_b, kl, ku, Abb, ab, piv, Sbb, spiv, W, WT,
-           bi_row, bi_col, bi_val, bi_entry, q_val, q_entry):
+def factor(J, cj, kind, dest_r, dest_c, is_q, n_b, kl, ku, Abb, ab, piv, lt, ut, dinv, Sbb, spiv, W, WT,
+           bi_row, bi_col, bi_val, bi_entry, q_val, q_entry, qw_val, qw_entry):
     """Scatter the CSC data ``J`` into the reduced blocks and factor them.
 
     ``W`` (n_i, n_b) receives ``A_ib`` and is overwritten by ``A_ii^-1 A_ib``;
     ``WT`` (n_b, n_i) gets its transpose, the layout the solve reads.
+    The q columns' entries go to the border rows' CSR values ``q_val`` and
+    to the band rows' windows ``qw_val`` (``qw_entry`` -1: no entry).
     Returns 0, or a positive number if a block is singular (IDA then retries
     with a smaller step).
     """
@@ -167,11 +231,17 @@ def factor(J, cj, kind, dest_r, dest_c, is_q, n_b, kl, ku, Abb, ab, piv, Sbb, sp
         bi_val[m] = J[e] * inv_cj if is_q[e] else J[e]
     for m in range(q_entry.size):
         q_val[m] = J[q_entry[m]] * inv_cj
+    n_w, k_w = qw_entry.shape
+    for r in range(n_w):
+        for k in range(k_w):
+            e = qw_entry[r, k]
+            qw_val[r, k] = J[e] * inv_cj if e >= 0 else 0.0
     n_i = ab.shape[0]
     if n_i > 0:
         info = band_lu(ab, kl, ku, piv)
         if info != 0:
             return info
+        band_lower(ab, kl, ku, lt, ut, dinv)
         band_solve_many(ab, kl, ku, piv, W)
     Sbb[:, :] = 0.0
     for r in range(n_b):
@@ -189,15 +259,15 @@ def factor(J, cj, kind, dest_r, dest_c, is_q, n_b, kl, ku, Abb, ab, piv, Sbb, sp
 
 
 @jit_reassociate
-def solve(b, x, cj, n_q, n_b, kl, ku, pos, ab, piv, Sbb, spiv, WT, bi_row, bi_col, bi_val,
-          q_ptr, q_col, q_val, zb, zi):
-    """Solve ``J x = b`` with the factors of :func:`factor` (``x`` may be ``b``).
+def solve(b, x, F):
+    """Solve ``J x = b`` with the factors ``F`` of :func:`factor` (``x`` may be ``b``).
 
-    ``pos[k]`` is the reduced position of tether coordinate k: ``< n_b`` in
+    ``F.pos[k]`` is the reduced position of tether coordinate k: ``< n_b`` in
     the border, else ``n_b +`` its place in the band.
     """
-    g = S.N_GLOBAL
+    g, n_q, n_b = S.N_GLOBAL, F.n_q, F.n_b
     q0, v0 = g, g + n_q
+    zb, zi, pos = F.zb, F.zi, F.pos
     n_i = zi.size
     for r in range(g):
         zb[r] = b[r]
@@ -207,26 +277,32 @@ def solve(b, x, cj, n_q, n_b, kl, ku, pos, ab, piv, Sbb, spiv, WT, bi_row, bi_co
             zb[p] = b[v0 + k]
         else:
             zi[p - n_b] = b[v0 + k]
-    # the q columns, through dq = (b_q + dq_dot) / cj: a CSR product, one row of the reduced system at a time
-    for p in range(n_b + n_i):
+    # the q columns, through dq = (b_q + dq_dot) / cj: CSR rows for the border, windows for the band rows
+    for p in range(n_b):
         acc = 0.0
-        for m in range(q_ptr[p], q_ptr[p + 1]):
-            acc += q_val[m] * b[q0 + q_col[m]]
-        if p < n_b:
-            zb[p] -= acc
-        else:
-            zi[p - n_b] -= acc
+        for m in range(F.q_ptr[p], F.q_ptr[p + 1]):
+            acc += F.q_val[m] * b[q0 + F.q_col[m]]
+        zb[p] -= acc
+    qw_start, qw_val = F.qw_start, F.qw_val
+    k_w = qw_val.shape[1]
+    for r in range(qw_start.size):
+        o = np.uint64(q0 + qw_start[r])
+        acc = 0.0
+        for k in range(k_w):
+            acc += qw_val[r, k] * b[o + np.uint64(k)]
+        zi[r] -= acc
     if n_i > 0:
-        band_solve(ab, kl, ku, piv, zi)
-    for m in range(bi_row.size):
-        zb[bi_row[m]] -= bi_val[m] * zi[bi_col[m]]
-    band_solve(Sbb, n_b - 1, n_b - 1, spiv, zb)
+        band_solve_factored(F.kl, F.ku, F.piv, F.lt, F.ut, F.dinv, zi)
+    for m in range(F.bi_row.size):
+        zb[F.bi_row[m]] -= F.bi_val[m] * zi[F.bi_col[m]]
+    band_solve(F.Sbb, n_b - 1, n_b - 1, F.spiv, zb)
+    WT = F.WT
     for c in range(n_b):  # zi -= W zb, by columns of W (rows of WT): contiguous, vectorised
         zc = zb[c]
         if zc != 0.0:
             for r in range(n_i):
                 zi[r] -= WT[c, r] * zc
-    inv_cj = 1.0 / cj
+    inv_cj = 1.0 / F.cj[0]
     for r in range(g):
         x_r = zb[r]
         x[r] = x_r
@@ -338,33 +414,63 @@ class NewtonMatrix:
         self.bi_entry, self.bi_row, self.bi_col = e_bi, pr[e_bi], pc[e_bi] - n_b
         e_q = np.nonzero(keep & is_q)[0]
         e_q = e_q[np.lexsort((cols[e_q], pr[e_q]))]  # by reduced row: the solve runs them as CSR rows
-        self.q_entry, self.q_col = e_q, cols[e_q] - g
-        self.q_ptr = np.concatenate([[0], np.cumsum(np.bincount(pr[e_q], minlength=n_b + self.n_i))]).astype(np.int64)
+        border_q = pr[e_q] < n_b
+        self.q_entry, self.q_col = e_q[border_q], cols[e_q[border_q]] - g
+        self.q_ptr = np.concatenate([[0], np.cumsum(np.bincount(pr[self.q_entry], minlength=n_b))]).astype(np.int64)
+        self.qw_start, self.qw_entry = _entry_windows(pr[e_q[~border_q]] - n_b, cols[e_q[~border_q]] - g,
+                                                      e_q[~border_q], self.n_i, n_q)
         n_i = self.n_i
         self.Abb = np.zeros((n_b, n_b))
         self.ab = np.zeros((n_i, 2 * self.kl + self.ku + 1))
         self.piv = np.zeros(n_i, dtype=np.int64)
+        self.lt = np.zeros((n_i, self.kl))
+        self.ut = np.zeros((n_i, self.kl + self.ku))
+        self.dinv = np.zeros(n_i)
         self.Sbb = np.zeros((n_b, 3 * n_b - 2))
         self.spiv = np.zeros(n_b, dtype=np.int64)
         self.W = np.zeros((n_i, n_b))  # A_ib, then A_ii^-1 A_ib
         self.WT = np.zeros((n_b, n_i))
         self.bi_val = np.zeros(e_bi.size)
-        self.q_val = np.zeros(e_q.size)
+        self.q_val = np.zeros(self.q_entry.size)
+        self.qw_val = np.zeros(self.qw_entry.shape)
         self.zb = np.zeros(n_b)
         self.zi = np.zeros(n_i)
         self.cj = np.zeros(1)  # the cj of the last factorisation (read by the solve)
+        self._factors = None
 
     def factor(self, J: np.ndarray, cj: float) -> int:
         """Factor J (CSC data in the pattern's order) for IDA's ``cj``; 0 on success."""
         self.cj[0] = cj
         return int(factor(J, cj, self.kind, self.dest_r, self.dest_c, self.is_q, self.n_b, self.kl, self.ku, self.Abb,
-                          self.ab, self.piv, self.Sbb, self.spiv, self.W, self.WT, self.bi_row, self.bi_col, self.bi_val,
-                          self.bi_entry, self.q_val, self.q_entry))
+                          self.ab, self.piv, self.lt, self.ut, self.dinv, self.Sbb, self.spiv, self.W, self.WT, self.bi_row,
+                          self.bi_col, self.bi_val, self.bi_entry, self.q_val, self.q_entry, self.qw_val,
+                          self.qw_entry))
+
+    def factors(self) -> Factors:
+        """The record the solve reads (views of this workspace)."""
+        return Factors(**{name: getattr(self, name) for name in Factors._fields})
 
     def solve(self, b: np.ndarray, x: np.ndarray | None = None) -> np.ndarray:
         """``x = J^-1 b`` with the last factorisation."""
         x = np.empty_like(b) if x is None else x
-        solve(b, x, self.cj[0], self.n_q, self.n_b, self.kl, self.ku, self.pos, self.ab, self.piv, self.Sbb,
-              self.spiv, self.WT, self.bi_row, self.bi_col, self.bi_val, self.q_ptr, self.q_col, self.q_val,
-              self.zb, self.zi)
+        if self._factors is None:
+            self._factors = self.factors()
+        solve(b, x, self._factors)
         return x
+
+
+def _entry_windows(rows, cols, entries, n_rows: int, n_cols: int) -> tuple[np.ndarray, np.ndarray]:
+    """Row windows (:mod:`edt_dynamics.tether.windows`) of entry indices: ``(start (n_rows,), entry (n_rows, K))``.
+
+    ``entry[r, k]`` is the index into J of the entry at row r, column
+    ``start[r] + k``, or -1 where there is none.
+    """
+    first = np.full(n_rows, n_cols, dtype=np.int64)
+    last = np.full(n_rows, -1, dtype=np.int64)
+    np.minimum.at(first, rows, cols)
+    np.maximum.at(last, rows, cols)
+    width = int(max(1, np.max(last - first + 1, initial=1)))
+    start = np.clip(np.minimum(first, n_cols - width), 0, None).astype(np.int64)
+    entry = np.full((n_rows, width), -1, dtype=np.int64)
+    entry[rows, cols - start[rows]] = entries
+    return start, entry

@@ -54,6 +54,7 @@ from numba import carray, cfunc, types
 
 from ._cpointers import f64_at, i64_at, vector_data, void_as_i64
 from ._jit import ENABLED
+from .newton_matrix import Factors
 from .newton_matrix import solve as _newton_solve
 
 #: the versions this binding was validated against; any other takes the public path
@@ -194,10 +195,10 @@ def _check(flag: int, what: str) -> None:
 
 # --------------------------------------------------------------------------- the solve callback
 # Content table of the solver (int64 each): addresses of the workspace arrays, then the sizes.
-_TABLE = ("ab", "piv", "Sbb", "spiv", "WT", "bi_row", "bi_col", "bi_val", "q_ptr", "q_col", "q_val", "zb", "zi",
-          "pos", "cj")
+_TABLE = ("piv", "lt", "ut", "dinv", "Sbb", "spiv", "WT", "bi_row", "bi_col", "bi_val", "q_ptr", "q_col", "q_val",
+          "qw_start", "qw_val", "zb", "zi", "pos", "cj")
 _N_ADDR = len(_TABLE)
-_SIZES = ("n", "n_q", "n_b", "n_i", "kl", "ku", "n_bi", "n_qe")
+_SIZES = ("n", "n_q", "n_b", "n_i", "kl", "ku", "n_bi", "n_qe", "k_qw")
 #: the word of each name in the table (a namedtuple: numba reads it as constants)
 _W = namedtuple("SolverTableWords", _TABLE + _SIZES)(*range(_N_ADDR + len(_SIZES)))
 
@@ -222,27 +223,20 @@ if ENABLED:  # compiled C callbacks; with EDT_NO_JIT=1 the solver uses ctypes ca
     def _ls_solve(ls, A, x, b, tol):
         w = carray(i64_at(void_as_i64(ls)[0]), (_N_ADDR + len(_SIZES),))
         n, n_q, n_b, n_i = w[_W.n], w[_W.n_q], w[_W.n_b], w[_W.n_i]
-        kl, ku, n_bi, n_qe = w[_W.kl], w[_W.ku], w[_W.n_bi], w[_W.n_qe]
-        width = 2 * kl + ku + 1
-        ab = carray(f64_at(w[_W.ab]), (n_i, width))
-        piv = carray(i64_at(w[_W.piv]), (n_i,))
-        Sbb = carray(f64_at(w[_W.Sbb]), (n_b, 3 * n_b - 2))
-        spiv = carray(i64_at(w[_W.spiv]), (n_b,))
-        WT = carray(f64_at(w[_W.WT]), (n_b, n_i))
-        bi_row = carray(i64_at(w[_W.bi_row]), (n_bi,))
-        bi_col = carray(i64_at(w[_W.bi_col]), (n_bi,))
-        bi_val = carray(f64_at(w[_W.bi_val]), (n_bi,))
-        q_ptr = carray(i64_at(w[_W.q_ptr]), (n_b + n_i + 1,))
-        q_col = carray(i64_at(w[_W.q_col]), (n_qe,))
-        q_val = carray(f64_at(w[_W.q_val]), (n_qe,))
-        zb = carray(f64_at(w[_W.zb]), (n_b,))
-        zi = carray(f64_at(w[_W.zi]), (n_i,))
-        pos = carray(i64_at(w[_W.pos]), (n_q,))
-        cj = carray(f64_at(w[_W.cj]), (1,))[0]
-        xv = carray(f64_at(vector_data(x)), (n,))
-        bv = carray(f64_at(vector_data(b)), (n,))
-        _newton_solve(bv, xv, cj, n_q, n_b, kl, ku, pos, ab, piv, Sbb, spiv, WT, bi_row, bi_col, bi_val,
-                      q_ptr, q_col, q_val, zb, zi)
+        kl, ku, n_bi, n_qe, k_qw = w[_W.kl], w[_W.ku], w[_W.n_bi], w[_W.n_qe], w[_W.k_qw]
+        F = Factors(
+            n_q=n_q, n_b=n_b, kl=kl, ku=ku, pos=carray(i64_at(w[_W.pos]), (n_q,)),
+            piv=carray(i64_at(w[_W.piv]), (n_i,)), lt=carray(f64_at(w[_W.lt]), (n_i, kl)),
+            ut=carray(f64_at(w[_W.ut]), (n_i, kl + ku)), dinv=carray(f64_at(w[_W.dinv]), (n_i,)),
+            Sbb=carray(f64_at(w[_W.Sbb]), (n_b, 3 * n_b - 2)), spiv=carray(i64_at(w[_W.spiv]), (n_b,)),
+            WT=carray(f64_at(w[_W.WT]), (n_b, n_i)), bi_row=carray(i64_at(w[_W.bi_row]), (n_bi,)),
+            bi_col=carray(i64_at(w[_W.bi_col]), (n_bi,)), bi_val=carray(f64_at(w[_W.bi_val]), (n_bi,)),
+            q_ptr=carray(i64_at(w[_W.q_ptr]), (n_b + 1,)), q_col=carray(i64_at(w[_W.q_col]), (n_qe,)),
+            q_val=carray(f64_at(w[_W.q_val]), (n_qe,)), qw_start=carray(i64_at(w[_W.qw_start]), (n_i,)),
+            qw_val=carray(f64_at(w[_W.qw_val]), (n_i, k_qw)), zb=carray(f64_at(w[_W.zb]), (n_b,)),
+            zi=carray(f64_at(w[_W.zi]), (n_i,)), cj=carray(f64_at(w[_W.cj]), (1,)),
+        )
+        _newton_solve(carray(f64_at(vector_data(b)), (n,)), carray(f64_at(vector_data(x)), (n,)), F)
         return 0
 
 
@@ -345,7 +339,7 @@ class IDASolver:
             if not arr.flags.c_contiguous:
                 raise ValueError("workspace arrays must be C-contiguous")
         sizes = dict(n=self.n, n_q=nm.n_q, n_b=nm.n_b, n_i=nm.n_i, kl=nm.kl, ku=nm.ku, n_bi=nm.bi_row.size,
-                     n_qe=nm.q_col.size)
+                     n_qe=nm.q_col.size, k_qw=nm.qw_val.shape[1])
         sizes = [sizes[name] for name in _SIZES]
         self._table = np.array([a.ctypes.data for a in self._workspace] + list(sizes), dtype=np.int64)
         solver = C.cast(ls, C.POINTER(_vp))
