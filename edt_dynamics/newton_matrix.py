@@ -42,9 +42,6 @@ from scipy.sparse.csgraph import reverse_cuthill_mckee
 from . import state as S
 from ._jit import jit_reassociate
 
-# Destinations of the entries of J (see NewtonMatrix._build_maps)
-_SKIP, _BB, _BI, _IB, _II = 0, 1, 2, 3, 4
-
 
 # --------------------------------------------------------------------------- band LU
 @jit_reassociate
@@ -64,14 +61,19 @@ def band_lu(ab, kl, ku, piv):
     -------
     int
         0, or k + 1 if the pivot of column k is zero or NaN (singular matrix).
+
+    The column offsets are never negative; made unsigned, numba tests no
+    negative index and the row updates vectorise (31 against 51 us at N_e = 32).
     """
     n = ab.shape[0]
     width = kl + ku
+    ukl, one = np.uint64(kl), np.uint64(1)
     for k in range(n):
+        uk = np.uint64(k)
         last = min(k + kl, n - 1)
-        p, big = k, abs(ab[k, kl])
+        p, big = k, abs(ab[uk, ukl])
         for i in range(k + 1, last + 1):
-            v = abs(ab[i, k - i + kl])
+            v = abs(ab[np.uint64(i), np.uint64(k - i + kl)])
             if v > big:
                 p, big = i, v
         piv[k] = p
@@ -79,16 +81,21 @@ def band_lu(ab, kl, ku, piv):
             return k + 1
         right = min(k + width, n - 1)
         if p != k:
+            up = np.uint64(p)
             for j in range(k, right + 1):
-                a, b = ab[k, j - k + kl], ab[p, j - p + kl]
-                ab[k, j - k + kl], ab[p, j - p + kl] = b, a
-        inv = 1.0 / ab[k, kl]
+                ck, cp = np.uint64(j - k + kl), np.uint64(j - p + kl)
+                ab[uk, ck], ab[up, cp] = ab[up, cp], ab[uk, ck]
+        inv = 1.0 / ab[uk, ukl]
+        row_k = ab[uk]
         for i in range(k + 1, last + 1):
-            l_ik = ab[i, k - i + kl] * inv
-            ab[i, k - i + kl] = l_ik
+            ui, c = np.uint64(i), np.uint64(k - i + kl)
+            l_ik = ab[ui, c] * inv
+            ab[ui, c] = l_ik
             if l_ik != 0.0:
-                for j in range(k + 1, right + 1):
-                    ab[i, j - i + kl] -= l_ik * ab[k, j - k + kl]
+                row_i = ab[ui]
+                for d in range(right - k):
+                    ud = np.uint64(d)
+                    row_i[c + one + ud] -= l_ik * row_k[ukl + one + ud]
     return 0
 
 
@@ -200,8 +207,8 @@ Factors = namedtuple("Factors", (
 
 
 @jit_reassociate
-def factor(J, cj, kind, dest_r, dest_c, is_q, n_b, kl, ku, Abb, ab, piv, lt, ut, dinv, Sbb, spiv, W, WT,
-           bi_row, bi_col, bi_val, bi_entry, q_val, q_entry, qw_val, qw_entry):
+def factor(J, cj, blocks, to_entry, to_block, to_q_entry, to_q_block, is_q, n_b, kl, ku, Abb, ab, piv, lt, ut,
+           dinv, Sbb, spiv, W, WT, bi_row, bi_col, bi_val, bi_entry, q_val, q_entry, qw_val, qw_entry):
     """Scatter the CSC data ``J`` into the reduced blocks and factor them.
 
     ``W`` (n_i, n_b) receives ``A_ib`` and is overwritten by ``A_ii^-1 A_ib``;
@@ -211,21 +218,12 @@ def factor(J, cj, kind, dest_r, dest_c, is_q, n_b, kl, ku, Abb, ab, piv, lt, ut,
     Returns 0, or a positive number if a block is singular (IDA then retries
     with a smaller step).
     """
-    Abb[:, :] = 0.0
-    W[:, :] = 0.0
-    ab[:, :] = 0.0
+    blocks[:] = 0.0  # A_bb, A_ib and the band (Abb, W, ab are views of it)
     inv_cj = 1.0 / cj
-    for e in range(J.size):
-        k = kind[e]
-        if k == _SKIP:
-            continue
-        v = J[e] * inv_cj if is_q[e] else J[e]
-        if k == _BB:
-            Abb[dest_r[e], dest_c[e]] += v
-        elif k == _IB:
-            W[dest_r[e], dest_c[e]] += v
-        elif k == _II:
-            ab[dest_r[e], dest_c[e]] += v
+    for m in range(to_entry.size):
+        blocks[to_block[m]] += J[to_entry[m]]
+    for m in range(to_q_entry.size):
+        blocks[to_q_block[m]] += J[to_q_entry[m]] * inv_cj
     for m in range(bi_entry.size):
         e = bi_entry[m]
         bi_val[m] = J[e] * inv_cj if is_q[e] else J[e]
@@ -401,15 +399,24 @@ class NewtonMatrix:
         band_off = np.where(keep & ~in_b_r & ~in_b_c, (pc - n_b) - (pr - n_b), 0)
         self.kl = int(max(0, -band_off.min(initial=0)))
         self.ku = int(max(0, band_off.max(initial=0)))
-        kind = np.full(rows.size, _SKIP, dtype=np.int64)
-        dest_r, dest_c = np.zeros(rows.size, dtype=np.int64), np.zeros(rows.size, dtype=np.int64)
+        n_i, width = self.n_i, 2 * self.kl + self.ku + 1
+        # A_bb, A_ib (into W) and the band are views of one buffer; every entry of J bound for them has
+        # its place in it (a q column's entry and its q_dot column's merge: two terms, in either order)
+        self._blocks = np.zeros(n_b * n_b + n_i * n_b + n_i * width)
+        self.Abb = self._blocks[:n_b * n_b].reshape(n_b, n_b)
+        self.W = self._blocks[n_b * n_b:n_b * (n_b + n_i)].reshape(n_i, n_b)  # A_ib, then A_ii^-1 A_ib
+        self.ab = self._blocks[n_b * (n_b + n_i):].reshape(n_i, width)
         bb, ib, ii = keep & in_b_r & in_b_c, keep & ~in_b_r & in_b_c, keep & ~in_b_r & ~in_b_c
         bi = keep & in_b_r & ~in_b_c
-        kind[bb], dest_r[bb], dest_c[bb] = _BB, pr[bb], pc[bb]
-        kind[ib], dest_r[ib], dest_c[ib] = _IB, pr[ib] - n_b, pc[ib]
-        kind[ii], dest_r[ii], dest_c[ii] = _II, pr[ii] - n_b, pc[ii] - pr[ii] + self.kl
-        kind[bi] = _BI
-        self.kind, self.dest_r, self.dest_c, self.is_q = kind, dest_r, dest_c, is_q
+        dest = np.full(rows.size, -1, dtype=np.int64)
+        dest[bb] = pr[bb] * n_b + pc[bb]
+        dest[ib] = n_b * n_b + (pr[ib] - n_b) * n_b + pc[ib]
+        dest[ii] = n_b * (n_b + n_i) + (pr[ii] - n_b) * width + (pc[ii] - pr[ii] + self.kl)
+        self.to_entry = np.nonzero((dest >= 0) & ~is_q)[0]
+        self.to_block = dest[self.to_entry]
+        self.to_q_entry = np.nonzero((dest >= 0) & is_q)[0]
+        self.to_q_block = dest[self.to_q_entry]
+        self.is_q = is_q
         e_bi = np.nonzero(bi)[0]
         self.bi_entry, self.bi_row, self.bi_col = e_bi, pr[e_bi], pc[e_bi] - n_b
         e_q = np.nonzero(keep & is_q)[0]
@@ -419,16 +426,12 @@ class NewtonMatrix:
         self.q_ptr = np.concatenate([[0], np.cumsum(np.bincount(pr[self.q_entry], minlength=n_b))]).astype(np.int64)
         self.qw_start, self.qw_entry = _entry_windows(pr[e_q[~border_q]] - n_b, cols[e_q[~border_q]] - g,
                                                       e_q[~border_q], self.n_i, n_q)
-        n_i = self.n_i
-        self.Abb = np.zeros((n_b, n_b))
-        self.ab = np.zeros((n_i, 2 * self.kl + self.ku + 1))
         self.piv = np.zeros(n_i, dtype=np.int64)
         self.lt = np.zeros((n_i, self.kl))
         self.ut = np.zeros((n_i, self.kl + self.ku))
         self.dinv = np.zeros(n_i)
         self.Sbb = np.zeros((n_b, 3 * n_b - 2))
         self.spiv = np.zeros(n_b, dtype=np.int64)
-        self.W = np.zeros((n_i, n_b))  # A_ib, then A_ii^-1 A_ib
         self.WT = np.zeros((n_b, n_i))
         self.bi_val = np.zeros(e_bi.size)
         self.q_val = np.zeros(self.q_entry.size)
@@ -441,7 +444,8 @@ class NewtonMatrix:
     def factor(self, J: np.ndarray, cj: float) -> int:
         """Factor J (CSC data in the pattern's order) for IDA's ``cj``; 0 on success."""
         self.cj[0] = cj
-        return int(factor(J, cj, self.kind, self.dest_r, self.dest_c, self.is_q, self.n_b, self.kl, self.ku, self.Abb,
+        return int(factor(J, cj, self._blocks, self.to_entry, self.to_block, self.to_q_entry, self.to_q_block,
+                          self.is_q, self.n_b, self.kl, self.ku, self.Abb,
                           self.ab, self.piv, self.lt, self.ut, self.dinv, self.Sbb, self.spiv, self.W, self.WT, self.bi_row,
                           self.bi_col, self.bi_val, self.bi_entry, self.q_val, self.q_entry, self.qw_val,
                           self.qw_entry))

@@ -27,7 +27,12 @@ from collections import namedtuple
 
 import numpy as np
 
-from ._jit import jit
+from ._jit import ENABLED, jit
+
+if ENABLED:
+    from numba import carray
+
+    from ._cpointers import f64_at, i32_at
 
 #: Parameters of the tether, the bodies and the model options (m, N, N s, kg/m, m^3/s^2, kg, kg m^2, m; flags);
 #: the zonal gravity: highest degree (0 = point mass), reference radius (m) and J_n by degree (7,) (edt_dynamics.gravity);
@@ -144,24 +149,45 @@ def _farr(fb, ib, slot):
     return fb[o:o + ib[_FSEG + 2 * slot + 1]]
 
 
+if ENABLED:
+    @jit
+    def _fview(fb, ib, slot, shape):
+        """Float segment ``slot`` as an array of ``shape``, made on its address (valid while ``fb`` lives).
+
+        numba's reshape of a slice calls a C helper: ten of them were most of
+        an unpack's 1.1 us, a twentieth of a residual at N_e = 32.
+        """
+        return carray(f64_at(np.int64(fb.ctypes.data) + 8 * np.int64(ib[_FSEG + 2 * slot])), shape)
+
+    @jit
+    def _iview(ib, slot, shape):
+        """Int segment ``slot`` as an array of ``shape`` (as :func:`_fview`)."""
+        return carray(i32_at(np.int64(ib.ctypes.data) + 4 * np.int64(ib[_ISEG + 2 * slot])), shape)
+else:
+    def _fview(fb, ib, slot, shape):
+        return _farr(fb, ib, slot).reshape(shape)
+
+    def _iview(ib, slot, shape):
+        return _iarr(ib, slot).reshape(shape)
+
+
 @jit
 def _rows(fb, ib, slot, n):
     """A float segment of ``n`` rows (row windows: its width is its length over n)."""
-    a = _farr(fb, ib, slot)
-    return a.reshape((n, a.size // n))
+    return _fview(fb, ib, slot, (n, ib[_FSEG + 2 * slot + 1] // n))
 
 
 @jit
 def _sh(fb, ib, slot):
     """A (14, 14) coefficient table ``[n, m]`` of the IGRF main field."""
-    return _farr(fb, ib, slot).reshape((14, 14))
+    return _fview(fb, ib, slot, (14, 14))
 
 
 @jit
 def _table(fb, ib):
     """The NRLMSIS table ``[altitude, latitude, right ascension]``, its shape from ``atm_grid`` (n_h, n_lat, n_ra)."""
     grid = _farr(fb, ib, SLOT.atm_grid)
-    return _farr(fb, ib, SLOT.atm_table).reshape((int(grid[2]), int(grid[5]), int(grid[6])))
+    return _fview(fb, ib, SLOT.atm_table, (int(grid[2]), int(grid[5]), int(grid[6])))
 
 
 @jit
@@ -197,15 +223,14 @@ def unpack(fb, ib):
         b_start=_iarr(ib, SLOT.b_start), b_win=_rows(fb, ib, SLOT.b_win, 6 * P),
         t_start=_iarr(ib, SLOT.t_start), t_win=_rows(fb, ib, SLOT.t_win, 6 * P),
         s=_farr(fb, ib, SLOT.s), weights=_farr(fb, ib, SLOT.weights),
-        end_test=_farr(fb, ib, SLOT.end_test).reshape((n_q, 3)), tip_scale=fb[SLOT.tip_scale],
-        end_phi=_farr(fb, ib, SLOT.end_phi).reshape((2, 3, P)),
-        end_dphi=_farr(fb, ib, SLOT.end_dphi).reshape((2, 3, P)),
-        end_mass=_farr(fb, ib, SLOT.end_mass).reshape((2, 3, n_q)),
-        end_gamma=_farr(fb, ib, SLOT.end_gamma).reshape((2, 3)),
-        gamma=_farr(fb, ib, SLOT.gamma).reshape((n_q, 3)), consistent=_flag(ib, SLOT.consistent),
+        end_test=_fview(fb, ib, SLOT.end_test, (n_q, 3)), tip_scale=fb[SLOT.tip_scale],
+        end_phi=_fview(fb, ib, SLOT.end_phi, (2, 3, P)),
+        end_dphi=_fview(fb, ib, SLOT.end_dphi, (2, 3, P)),
+        end_mass=_fview(fb, ib, SLOT.end_mass, (2, 3, n_q)),
+        end_gamma=_fview(fb, ib, SLOT.end_gamma, (2, 3)),
+        gamma=_fview(fb, ib, SLOT.gamma, (n_q, 3)), consistent=_flag(ib, SLOT.consistent),
         m_start=_iarr(ib, SLOT.m_start), m_win=_rows(fb, ib, SLOT.m_win, n_q),
-        end_mass_span=_iarr(ib, SLOT.end_mass_span).reshape((6, 2)),
-        end_point_span=_iarr(ib, SLOT.end_point_span).reshape((6, 2)),
+        end_mass_span=_iview(ib, SLOT.end_mass_span, (6, 2)), end_point_span=_iview(ib, SLOT.end_point_span, (6, 2)),
     )
     return params, field, tether
 

@@ -176,9 +176,8 @@ def _tables(mb, P):
 
 
 @jit
-def packed_forcing(t, y, fb, ib, mb):
-    """``(f_T_O (3, P), f_L_O (3,))`` of a packed model and forcing tables (m/s^2, F_O)."""
-    p, fld, tether = R.unpack(fb, ib)
+def packed_forcing(t, y, p, fld, tether, mb):
+    """``(f_T_O (3, P), f_L_O (3,))`` of a model's records and the forcing tables ``mb`` (m/s^2, F_O)."""
     harmonics, Sv, Ss, Sss, Sv_end, Ss_end = _tables(mb, tether.s.size)
     return harmonic_forcing(t, harmonics, Sv, Ss, Sss, Sv_end, Ss_end, tether.s, y, p, fld)
 
@@ -186,12 +185,14 @@ def packed_forcing(t, y, fb, ib, mb):
 @jit
 def residual(t, y, yp, res, fb, ib, mb):
     """The production residual of the packed model, forced by the manufactured solution of ``mb``."""
-    f_T_O, f_L_O = packed_forcing(t, y, fb, ib, mb)
-    K.residual_loaded(t, y, yp, res, fb, ib, f_T_O, f_L_O)
+    p, fld, tether = R.unpack(fb, ib)  # once: the forcing and the residual read the same records
+    f_T_O, f_L_O = packed_forcing(t, y, p, fld, tether, mb)
+    K.residual(t, y, yp, res, tether, p, fld, f_T_O, f_L_O, True, None)
 
 
 @jit
 def equations(t, y, fb, ib, mb):
     """The production explicit form of the packed model, forced by the manufactured solution of ``mb``."""
-    f_T_O, f_L_O = packed_forcing(t, y, fb, ib, mb)
-    return K.equations_loaded(t, y, fb, ib, f_T_O, f_L_O)
+    p, fld, tether = R.unpack(fb, ib)
+    f_T_O, f_L_O = packed_forcing(t, y, p, fld, tether, mb)
+    return K.equations(t, y, y, False, tether, p, fld, f_T_O, f_L_O, True, None)
