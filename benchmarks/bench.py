@@ -386,6 +386,9 @@ def main() -> int:
     ref = min((fem_study(elements, base=MMS_PAPER, **REFERENCE) for _ in range(repeats)),
               key=lambda r: r["settings"]["wall_s"])
     fast = min((fem_study(elements, **FAST) for _ in range(repeats)), key=lambda r: r["settings"]["wall_s"])
+    jobs = min(os.cpu_count() or 1, len(elements))
+    threaded = min((fem_study(elements, jobs=jobs, **FAST) for _ in range(repeats)),
+                   key=lambda r: r["settings"]["wall_s"])
     fast_paper = min((fem_study(elements, base=MMS_PAPER, **FAST) for _ in range(repeats)),
                      key=lambda r: r["settings"]["wall_s"])
     with ida_path("public"):
@@ -394,6 +397,10 @@ def main() -> int:
         f"best of {repeats}, setup and scoring included")
     row("FEM MMS study (fast: gauss-5, IDA + structured LU)", size, fast["settings"]["wall_s"],
         ref["settings"]["wall_s"] / fast["settings"]["wall_s"], f"reference / fast, best of {repeats}")
+    row(f"FEM MMS study (fast, levels in {jobs} threads)", size, threaded["settings"]["wall_s"],
+        ref["settings"]["wall_s"] / threaded["settings"]["wall_s"],
+        f"reference (serial) / fast in {jobs} threads, best of {repeats}; same numbers as serial: "
+        f"{all(threaded[c]['error'] == fast[c]['error'] for c in 'uvw')}")
     row("FEM MMS study (fast solver, paper coupling)", size, fast_paper["settings"]["wall_s"],
         fast["settings"]["wall_s"] / fast_paper["settings"]["wall_s"], "consistent / paper coupling, same solver")
     slower = public["settings"]["wall_s"] / fast["settings"]["wall_s"]

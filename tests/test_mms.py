@@ -109,6 +109,17 @@ def test_study_json_layout():
     assert dataclasses.asdict(GRID)["n_s"] == s["error_grid"]["n_s"]
 
 
+def test_levels_in_threads_give_the_serial_study(short_study):
+    """Each level is an independent run: two threads give the serial numbers, reported once per level."""
+    seen = []
+    threaded = refinement([2, 4, 8], jobs=2, progress=lambda level: seen.append(level.num_elements))
+    assert sorted(seen) == [2, 4, 8]
+    for c in "uvw":
+        assert threaded[c]["error"] == short_study[c]["error"]
+    assert [w["nsteps"] for w in threaded["work"]] == [w["nsteps"] for w in short_study["work"]]
+    assert threaded["settings"]["jobs"] == 2
+
+
 @pytest.mark.slow
 def test_full_paper_study_orders_at_32_elements():
     res = study.fem_study([2, 4, 8, 16, 32])

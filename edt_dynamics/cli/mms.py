@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -55,7 +56,7 @@ def _fem(args: argparse.Namespace) -> int:
     study = fem_study(
         args.elements, base=base, quadrature=args.quadrature, points=args.points, rtol=args.rtol,
         atol=args.atol, integrator=args.integrator, grid=ErrorGrid(n_s=args.grid_s, n_t=args.grid_t),
-        jobs=args.jobs, progress=progress,
+        jobs=args.jobs or os.cpu_count() or 1, progress=progress,
     )
     bar.close()
     (out / "fem_convergence.json").write_text(json.dumps(study, indent=2))
@@ -190,7 +191,8 @@ def build_parser() -> argparse.ArgumentParser:
     fem.add_argument("--eccentricity", type=float, default=0.01, help="orbit e for the MMS runs")
     fem.add_argument("--grid-s", type=int, default=201, help="error grid points in s")
     fem.add_argument("--grid-t", type=int, default=64, help="error grid times")
-    fem.add_argument("--jobs", type=int, default=1, help="levels run in parallel processes")
+    fem.add_argument("--jobs", type=int, default=None,
+                     help="levels run at once, in threads (default: one per core; the numbers are the serial ones)")
     fem.add_argument("--quiet", action="store_true", help="no progress bar")
     fem.set_defaults(func=_fem)
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -167,10 +167,6 @@ def observed_orders(elements: list[int], errors: list[float]) -> tuple[list, lis
     return ratio, order
 
 
-def _run_level_args(args):
-    return run_level(*args)
-
-
 def fem_study(elements: list[int], base: SimulationConfig | None = None, quadrature: str = "gauss",
               points: int = 0, rtol: float = 1e-12, atol: float = 1e-12, integrator: str = "ida",
               grid: ErrorGrid = ErrorGrid(), jobs: int = 1,
@@ -182,27 +178,32 @@ def fem_study(elements: list[int], base: SimulationConfig | None = None, quadrat
     elements : list of int
         Numbers of elements, increasing (the paper: 2, 4, 8, 16, 32).
     jobs : int
-        Levels run in parallel processes (1 = in this process).
+        Levels run at once, in threads (1 = one after the other). The levels
+        are independent and their integration runs in compiled code without
+        the GIL (IDA through ctypes, the compiled residual, solve and
+        finite differences), so threads overlap them; the numbers are those
+        of the serial study, bit for bit.
     progress : callable, optional
-        Called with each finished level.
+        Called with each finished level (in the order they finish).
     """
     elements = sorted(int(n) for n in elements)
     configs = [mms_config(base, n, quadrature, points, rtol, atol, integrator) for n in elements]
     start = time.perf_counter()
     reference = GridReference.sample(configs[0], grid)
-    results: list[LevelResult] = []
+    by_level: dict[int, LevelResult] = {}
     if jobs > 1:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
-            for res in pool.map(_run_level_args, [(c, grid, reference) for c in configs]):
-                results.append(res)
+        with ThreadPoolExecutor(max_workers=jobs) as pool:  # the finest levels first: they take longest
+            futures = {pool.submit(run_level, configs[k], grid, reference): k for k in reversed(range(len(configs)))}
+            for future in as_completed(futures):
+                by_level[futures[future]] = res = future.result()
                 if progress:
                     progress(res)
     else:
-        for c in configs:
-            res = run_level(c, grid, reference)
-            results.append(res)
+        for k, c in enumerate(configs):
+            by_level[k] = res = run_level(c, grid, reference)
             if progress:
                 progress(res)
+    results = [by_level[k] for k in range(len(configs))]
     wall = time.perf_counter() - start
     out: dict = {"elements": elements}
     for comp in COMPONENTS:
