@@ -28,6 +28,8 @@ def test_the_windows_hold_the_matrix_and_stay_inside_it(seed):
     start, values = windows(a)
     assert np.array_equal(_dense(start, values, m), a.toarray())
     assert np.all(start >= 0) and np.all(start + values.shape[1] <= m)
+    dense_start, dense_values = windows(a.toarray())  # a dense array takes its own path: the same windows
+    assert np.array_equal(dense_start, start) and np.array_equal(dense_values, values)
 
 
 @pytest.mark.parametrize("seed", range(10))

@@ -31,6 +31,8 @@ def windows(matrix) -> tuple[np.ndarray, np.ndarray]:
     widest row's span (1 for a matrix without entries), and ``start`` is kept
     within ``[0, m - K]`` so that every product reads inside its vector.
     """
+    if not sp.issparse(matrix):
+        return _dense_windows(np.asarray(matrix, dtype=float))
     m = sp.csr_matrix(matrix)
     m.sort_indices()
     n, n_cols = m.shape
@@ -46,6 +48,15 @@ def windows(matrix) -> tuple[np.ndarray, np.ndarray]:
     values = np.zeros((n, width))
     values[rows, m.indices - start[rows]] = m.data
     return start, values
+
+
+def _dense_windows(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`windows` of a dense (n, m) array (the ends' rows: no sparse conversion)."""
+    n_cols = a.shape[1]
+    first, stop = spans(a).T
+    width = int(max(1, np.max(stop - first, initial=1)))
+    start = np.clip(np.minimum(first, n_cols - width), 0, None).astype(np.int64)
+    return start, np.ascontiguousarray(np.take_along_axis(a, start[:, None] + np.arange(width), axis=1))
 
 
 def spans(rows: np.ndarray) -> np.ndarray:
