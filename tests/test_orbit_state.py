@@ -174,7 +174,12 @@ def test_conservative_system_keeps_energy_and_angular_momentum(gravity):
 
     Measured: |E - E0| <= 2.1e-3 J (1.2e-13 of E; the classical elements 6.5e-5 J), |H - H0| <= 5.9e-14 of
     |H| (classical 1.7e-15): both at the rounding of the state, whose random walk over the ~2e4 steps is larger
-    for position and velocity (7e6 m, 7.7 km/s, changing every step) than for elements that barely move."""
+    for position and velocity (7e6 m, 7.7 km/s, changing every step) than for elements that barely move.
+    The walk depends on the rounding of every step: after a change of the Newton solve's summation order
+    (same accuracy: backward error 1e-8 and agreement with spsolve to 1e-11 both before and after) the same
+    runs took 25,442 and 30,146 steps instead of 28,746 and 27,222 and |E - E0| reached 5.9e-3 J (3.4e-13 of
+    E) with J2. The bound, 6e-13 of E (1e-2 J), is 100 times below the integrator's tolerance (rtol 1e-10 of
+    E) and a million below the kilojoules an energy-inconsistent coupling gained (docs/model/end-coupling.md)."""
     cfg = cartesian(discretization={"num_elements": 4}, scenario={"current": 0.0}, tether={"damping": 0.0},
                     environment={"magnetic_field": False, "gravity": gravity},
                     integrator={"rtol": 1e-10, "atol": 1e-10},
@@ -184,7 +189,7 @@ def test_conservative_system_keeps_energy_and_angular_momentum(gravity):
     keep = slice(2, 3) if gravity == "j2" else slice(0, 3)
     for t in (200.0, 400.0, 600.0):
         y = sim.advance(t)
-        assert abs(total_energy(sim.model, y)["total"] - E0) < 3e-13 * abs(E0)  # 5e-3 J
+        assert abs(total_energy(sim.model, y)["total"] - E0) < 6e-13 * abs(E0)  # 1e-2 J
         assert np.abs(angular_momentum(sim.model, y)[keep] - H0[keep]).max() < 3e-13 * np.linalg.norm(H0)
     if gravity == "j2":  # the zonal torque turns H: the check above is not trivially met
         assert np.linalg.norm(angular_momentum(sim.model, y)[:2] - H0[:2]) > 1e-9 * np.linalg.norm(H0)

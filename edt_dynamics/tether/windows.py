@@ -7,7 +7,7 @@ quadrature point spans at most 8 consecutive columns and a row of the mass
 matrix at most 14; the ends' rows span one element. The AMM's rows span one
 component's modes. So each row is stored as its first column and the values
 of a fixed number K of consecutive columns, zero where the row has no entry
-(docs/model/solver.md#the-residual).
+(docs/model/solver.md#the-residuals-sparse-maps).
 
 Against compressed rows (CSR) this removes the column-index loads and the
 rows' varying lengths, which were most of the residual's time (measured at
