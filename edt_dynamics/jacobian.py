@@ -292,4 +292,5 @@ class ColouredJacobian:
         """IDA ``jacfn``: fill the CSC data ``JJ`` with ``dR/dy + cj dR/dy'``."""
         self.update(t, y, yp, res)
         with np.errstate(invalid="ignore", over="ignore"):  # a diverging run: the factorisation rejects it
-            JJ[:] = self._Jy + cj * self._Jyp
+            np.multiply(self._Jyp, cj, out=JJ)  # JJ = Jy + cj Jyp in place (no temporaries; same rounding)
+            JJ += self._Jy
