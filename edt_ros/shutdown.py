@@ -29,7 +29,9 @@ three signals (3 if the run had left physics, as at any end).
 from __future__ import annotations
 
 import contextlib
+import os
 import signal
+import threading
 from collections.abc import Iterator
 
 #: The signals that end a run cleanly.
@@ -72,6 +74,11 @@ class Signals:
         if self.received is None:
             self.received = signum
         if self._interruptible and not self._raised:
+            if _in_finaliser(frame):
+                # raised inside a __del__, the exception would be printed ("Exception ignored in ...") and
+                # lost; the signal is sent again shortly, to land outside the finaliser
+                threading.Timer(0.01, os.kill, (os.getpid(), signum)).start()
+                return
             self._interruptible, self._raised = False, True
             raise Interrupted(self.received)
 
@@ -86,6 +93,15 @@ class Signals:
             yield
         finally:
             self._interruptible = False
+
+
+def _in_finaliser(frame) -> bool:
+    """Whether the main thread was running an object's ``__del__`` (or something it called) when the signal came."""
+    while frame is not None:
+        if frame.f_code.co_name == "__del__":
+            return True
+        frame = frame.f_back
+    return False
 
 
 #: The process's stop-signal state (the node's ``main`` and the ``edt-sim`` entry point install it).

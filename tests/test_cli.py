@@ -31,6 +31,13 @@ def test_edt_mms_rejects_bad_elements(capsys):
     assert "distinct positive" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("jobs", ["0", "-2"])
+def test_edt_mms_rejects_a_bad_jobs_count(jobs, capsys):
+    assert mms_cli.main(["fem", "--elements", "2", "--jobs", jobs, "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--jobs" in err and ">= 1" in err
+
+
 def test_edt_run_writes_summary_and_trajectory(tmp_path, capsys):
     rc = run_cli.main(["--out", str(tmp_path), "--duration", "60", "--elements", "4", "--quiet"])
     assert rc == 0

@@ -296,6 +296,31 @@ def _random_run(tmp_path: Path, k: int, delay: float, paced: bool, wire: bool) -
     return result
 
 
+def test_a_signal_inside_a_finaliser_interrupts_after_it(capfd):
+    """Start-up work is interruptible; a signal that comes while a ``__del__`` runs must not raise inside it
+    (Python would print "Exception ignored in ..." with a traceback and drop the exception): it is sent again
+    and interrupts once the finaliser has returned."""
+    from edt_ros.shutdown import STOP_SIGNALS, Interrupted, Signals
+
+    class Finalised:
+        def __del__(self):
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.05)  # the handler runs here, inside __del__
+
+    saved = {sig: signal.getsignal(sig) for sig in STOP_SIGNALS}
+    state = Signals()
+    try:
+        state.install()
+        with pytest.raises(Interrupted), state.interruptible():
+            Finalised()  # no reference kept: finalised at once
+            time.sleep(2.0)  # the signal sent again lands here
+    finally:
+        for sig, handler in saved.items():
+            signal.signal(sig, handler)
+    assert state.received == signal.SIGINT
+    assert "Exception ignored" not in capfd.readouterr().err
+
+
 def test_twenty_sigint_runs_at_random_moments(tmp_path, rclpy_module):
     rng = random.Random(int(os.environ.get("EDT_FAULT_SEED", "13")))
     start_up = _start_up_seconds(tmp_path)
@@ -315,7 +340,8 @@ def test_twenty_sigint_runs_at_random_moments(tmp_path, rclpy_module):
     if report:
         Path(report).write_text(json.dumps({"start_up_s": start_up, "runs": results}, indent=1))
     assert [r["rc"] for r in results] == [0] * 20, results
-    assert not any(r["traceback"] for r in results), results
+    assert not any(r["traceback"] for r in results), "\n".join(
+        f"run {r['run']} (delay {r['delay_s']} s):\n{r['err']}" for r in results if r["traceback"])
     for r in results:
         assert r["last"].startswith("edt_sim: stopped by SIGINT"), r
         assert r["log"] or r["last"].endswith("during start-up"), r  # no log only when stopped before creating it

@@ -231,6 +231,9 @@ def main(argv: list[str] | None = None) -> int:
         if isinstance(values, list) and (any(n < 1 for n in values) or len(set(values)) != len(values)):
             print(f"edt-mms: --{name} must be distinct positive integers", file=sys.stderr)
             return 2
+    if getattr(args, "jobs", None) is not None and args.jobs < 1:
+        print(f"edt-mms: --jobs must be an integer >= 1 (got {args.jobs})", file=sys.stderr)
+        return 2
     try:
         return args.func(args)
     except (ParameterError, ValueError) as err:
