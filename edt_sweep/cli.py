@@ -112,10 +112,27 @@ def campaign(args: argparse.Namespace) -> int:
         _stop_on_terminate()
         outcome = run_campaign(plan, client, progress=not args.quiet, local=cluster is not None)
     finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        stopped = _close(client, cluster)
+    if stopped and not outcome.interrupted:  # the signal came while the cluster closed: every run is recorded
+        outcome.interrupted = True
     return _report(spec, out, outcome, plots=not args.no_plots)
+
+
+def _close(client, cluster) -> bool:
+    """Close the client and the local cluster; True if a stop signal came meanwhile (the close is finished anyway).
+
+    A stop signal raises KeyboardInterrupt (Ctrl-C, and SIGTERM/SIGHUP through :func:`_stop_on_terminate`);
+    during the close it would leave a traceback and kill the process by the signal.
+    """
+    stopped = False
+    for close in (client.close, *(() if cluster is None else (cluster.close,))):
+        while True:
+            try:
+                close()
+                break
+            except KeyboardInterrupt:
+                stopped = True  # close again: closing twice is harmless, and the workers must not be left
+    return stopped
 
 
 def _stop_on_terminate() -> None:

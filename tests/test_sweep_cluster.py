@@ -172,8 +172,10 @@ def test_a_stopped_campaign_keeps_its_finished_runs(tmp_path, sig):
     exit 130, every finished run in a readable table, and --resume runs exactly the rest."""
     campaign = tmp_path / "c.yaml"
     campaign.write_text(f"name: stop\nbase: {ROOT / 'config' / 'default.yaml'}\n"
-                        "set: {discretization.num_elements: 4}\nrun: {duration: 4000.0, output_interval: 20.0}\n"
+                        "set: {discretization.num_elements: 4}\nrun: {duration: 12000.0, output_interval: 20.0}\n"
                         "grid: {scenario.current: {start: 0.2, stop: 2.0, num: 10}}\n")
+    # 12000 s per run: about 1.4 s each here, so the signal (0.5 s after the first flush, which comes within 5 s)
+    # lands mid-campaign; at 4000 s the whole campaign once ended first and the signal hit the cluster's close
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "edt_sweep.cli", str(campaign), "--out", str(out), "--workers", "1", "--no-plots"]
     env = {**os.environ, "PYTHONWARNINGS": "ignore", "PYTHONUNBUFFERED": "1"}
@@ -198,6 +200,27 @@ def test_a_stopped_campaign_keeps_its_finished_runs(tmp_path, sig):
     assert f"{10 - len(done)} of 10 runs to do" in again.stdout
     table = read_results(out)
     assert sorted(table["run_id"]) == [f"r{k:05d}" for k in range(10)] and len(raw_ids(out)) == 10
+
+
+def test_a_stop_signal_during_the_close_still_closes_everything():
+    """A Ctrl-C or SIGTERM (KeyboardInterrupt) while the client or the local cluster closes: the close is done
+    again, nothing is left open, and the campaign reports the stop (exit 130) instead of dying with a traceback."""
+    from edt_sweep.cli import _close
+
+    class Closing:
+        def __init__(self, interrupts):
+            self.interrupts, self.closed = interrupts, 0
+
+        def close(self):
+            if self.interrupts:
+                self.interrupts -= 1
+                raise KeyboardInterrupt
+            self.closed += 1
+
+    client, cluster = Closing(1), Closing(2)
+    assert _close(client, cluster) is True and client.closed == cluster.closed == 1
+    quiet = Closing(0)
+    assert _close(quiet, None) is False and quiet.closed == 1
 
 
 def test_a_run_whose_worker_dies_too_often_is_a_failed_row(tmp_path):
