@@ -41,6 +41,7 @@ from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 from . import state as S
 from ._jit import jit_reassociate
+from .tether.windows import windows
 
 
 # --------------------------------------------------------------------------- band LU
@@ -464,17 +465,12 @@ class NewtonMatrix:
 
 
 def _entry_windows(rows, cols, entries, n_rows: int, n_cols: int) -> tuple[np.ndarray, np.ndarray]:
-    """Row windows (:mod:`edt_dynamics.tether.windows`) of entry indices: ``(start (n_rows,), entry (n_rows, K))``.
+    """Row windows (:func:`edt_dynamics.tether.windows.windows`) of entry indices: ``(start (n_rows,), entry (n_rows, K))``.
 
     ``entry[r, k]`` is the index into J of the entry at row r, column
-    ``start[r] + k``, or -1 where there is none.
+    ``start[r] + k``, or -1 where there is none (the windows of the matrix
+    holding ``entry + 1``, exact in float64).
     """
-    first = np.full(n_rows, n_cols, dtype=np.int64)
-    last = np.full(n_rows, -1, dtype=np.int64)
-    np.minimum.at(first, rows, cols)
-    np.maximum.at(last, rows, cols)
-    width = int(max(1, np.max(last - first + 1, initial=1)))
-    start = np.clip(np.minimum(first, n_cols - width), 0, None).astype(np.int64)
-    entry = np.full((n_rows, width), -1, dtype=np.int64)
-    entry[rows, cols - start[rows]] = entries
-    return start, entry
+    held = sp.csr_matrix((np.asarray(entries, dtype=float) + 1.0, (rows, cols)), shape=(n_rows, n_cols))
+    start, values = windows(held)
+    return start, values.astype(np.int64) - 1
